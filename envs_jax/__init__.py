@@ -1,0 +1,11 @@
+"""envs_jax: the thesis environments as pure-JAX step functions.
+
+    >>> import envs_jax
+    >>> env, params = envs_jax.make("cartpole-cost")
+    >>> state = env.reset(jax.random.key(0), params)
+"""
+
+from envs_jax.base import Box, Discrete, Env, EnvState
+from envs_jax.registry import make, names, register
+
+__all__ = ["Box", "Discrete", "Env", "EnvState", "make", "names", "register"]

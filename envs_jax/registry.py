@@ -1,0 +1,71 @@
+"""Name -> environment registry: ``make(name, **overrides)`` and ``names()``."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from envs_jax.wrappers import TimeLimit
+
+_REGISTRY: dict[str, Callable[..., Any]] = {}
+
+
+def register(name: str, factory: Callable[..., Any]) -> None:
+    """Register ``factory(**static_kwargs) -> env`` under ``name``."""
+    if name in _REGISTRY:
+        raise ValueError(f"environment {name!r} is already registered")
+    _REGISTRY[name] = factory
+
+
+def names() -> list[str]:
+    """All registered environment names, sorted."""
+    _ensure_builtin()
+    return sorted(_REGISTRY)
+
+
+def make(name: str, **overrides: Any):
+    """Build an environment and its default parameters.
+
+    Args:
+        name: a registered name (see :func:`names`).
+        **overrides: either fields of the env's ``EnvParams`` (replaced in the
+            returned params) or ``max_steps`` (episode length of the ``TimeLimit``).
+
+    Returns:
+        ``(env, params)``; the env is wrapped in :class:`TimeLimit`.
+
+    Raises:
+        ValueError: unknown name (the message lists the known ones) or unknown
+            override (the message lists the allowed fields).
+    """
+    _ensure_builtin()
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown environment {name!r}; known: {', '.join(sorted(_REGISTRY))}")
+    max_steps = overrides.pop("max_steps", None)
+    env = _REGISTRY[name]()
+    params = env.default_params()
+    bad = [k for k in overrides if k not in params._fields]
+    if bad:
+        raise ValueError(
+            f"{name}: unknown override(s) {bad}; allowed: max_steps, {', '.join(params._fields)}"
+        )
+    params = params._replace(**{k: _as_leaf(getattr(params, k), v) for k, v in overrides.items()})
+    env = TimeLimit(env, int(max_steps) if max_steps is not None else env.max_steps)
+    return env, params
+
+
+def _as_leaf(old, new):
+    import jax.numpy as jnp
+
+    return jnp.asarray(new, dtype=jnp.asarray(old).dtype)
+
+
+_LOADED = False
+
+
+def _ensure_builtin() -> None:
+    global _LOADED
+    if not _LOADED:
+        _LOADED = True
+        from envs_jax import classic  # noqa: F401  (registers on import)
+
+        from envs_jax import mjx  # noqa: F401  (registers lazily: imports mujoco on make)

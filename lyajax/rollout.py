@@ -1,0 +1,116 @@
+"""Stepping with auto-reset, unrolls and fixed-length deterministic evaluation.
+
+Functions here are written for ONE env; callers vmap them over the env axis.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax.types import Transition
+
+
+def env_step(env: Any, params: Any, key: jax.Array, state: Any, action: jax.Array):
+    """Step one env, record the transition, and auto-reset at episode ends.
+
+    Args:
+        env: an object with the env protocol (``reset``, ``step``).
+        params: env params.
+        key: PRNG key.
+        state: the env state (as returned by ``reset``/``env_step``).
+        action: ``[act]`` normalised action.
+
+    Returns:
+        ``(state_for_next_step, transition, stepped)`` where ``transition.next_obs``
+        is the TRUE next observation and ``stepped`` is the env state right after
+        the step (before reset), for logging episode ends.
+    """
+    k_step, k_reset = jax.random.split(key)
+    nxt = env.step(k_step, state, action, params)
+    done = jnp.logical_or(nxt.terminated, nxt.truncated)
+    fresh = env.reset(k_reset, params)
+    carried = jax.tree.map(lambda r, n: jnp.where(done, r, n), fresh, nxt)
+    tr = Transition(
+        obs=state.obs,
+        action=action,
+        reward=nxt.reward,
+        cost=nxt.cost,
+        safety_cost=nxt.safety_cost,
+        next_obs=nxt.obs,
+        terminated=nxt.terminated.astype(jnp.float32),
+        truncated=nxt.truncated.astype(jnp.float32),
+    )
+    return carried, tr, nxt
+
+
+class EvalStats(NamedTuple):
+    """Per-episode totals of an evaluation (leading axis: episodes)."""
+
+    ret: jax.Array
+    cost: jax.Array
+    safety_cost: jax.Array
+    length: jax.Array
+    violated: jax.Array
+
+
+def evaluate(
+    env: Any,
+    params: Any,
+    policy: Callable[[jax.Array, jax.Array], jax.Array],
+    key: jax.Array,
+    num_episodes: int,
+    max_steps: int,
+) -> dict[str, jax.Array]:
+    """Run ``num_episodes`` episodes in parallel for ``max_steps`` steps (masked).
+
+    Args:
+        policy: ``policy(key, obs) -> action`` for ONE obs (e.g. deterministic act).
+        max_steps: static scan length; steps after an episode's end are masked out.
+
+    Returns:
+        Scalars ``eval/return``, ``eval/cost``, ``eval/safety_cost`` (episode sums,
+        averaged over episodes), ``eval/length`` and ``eval/violation_rate`` (fraction
+        of episodes with any step where ``info["violation"] > 0``, or, for envs
+        without that flag, ``safety_cost > 0``).
+    """
+    k_reset, k_run = jax.random.split(key)
+    states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, num_episodes), params)
+
+    def one_step(carry, k):
+        st, alive, tot = carry
+        ka, ks = jax.random.split(k)
+        acts = jax.vmap(policy)(jax.random.split(ka, num_episodes), st.obs)
+        nxt = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+            jax.random.split(ks, num_episodes), st, acts, params
+        )
+        viol = nxt.info["violation"] if "violation" in nxt.info else (nxt.safety_cost > 0)
+        m = alive.astype(jnp.float32)
+        tot = EvalStats(
+            ret=tot.ret + m * nxt.reward,
+            cost=tot.cost + m * nxt.cost,
+            safety_cost=tot.safety_cost + m * nxt.safety_cost,
+            length=tot.length + m,
+            violated=jnp.maximum(tot.violated, m * (viol > 0)),
+        )
+        alive = alive & ~(nxt.terminated | nxt.truncated)
+        # keep finished episodes frozen so their (possibly terminal) state is not stepped on
+        st = jax.tree.map(lambda a, b: jnp.where(_bcast(alive, a), b, a), st, nxt)
+        return (st, alive, tot), None
+
+    zeros = jnp.zeros((num_episodes,), jnp.float32)
+    init = (states, jnp.ones((num_episodes,), bool), EvalStats(*([zeros] * 5)))
+    (_, _, tot), _ = jax.lax.scan(one_step, init, jax.random.split(k_run, max_steps))
+    return {
+        "eval/return": tot.ret.mean(),
+        "eval/cost": tot.cost.mean(),
+        "eval/safety_cost": tot.safety_cost.mean(),
+        "eval/length": tot.length.mean(),
+        "eval/violation_rate": tot.violated.mean(),
+    }
+
+
+def _bcast(mask: jax.Array, x: jax.Array) -> jax.Array:
+    return mask.reshape(mask.shape + (1,) * (x.ndim - mask.ndim))
