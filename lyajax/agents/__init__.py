@@ -1,0 +1,1 @@
+"""One algorithm per module; each exposes ``make``, ``Config``, ``default_config``, ``FAMILY``."""

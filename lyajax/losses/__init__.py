@@ -1,0 +1,1 @@
+"""Pure loss functions, each citing its thesis equation."""
