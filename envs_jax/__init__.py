@@ -1,8 +1,8 @@
 """envs_jax: the thesis environments as pure-JAX step functions.
 
-    >>> import envs_jax
-    >>> env, params = envs_jax.make("cartpole-cost")
-    >>> state = env.reset(jax.random.key(0), params)
+>>> import envs_jax
+>>> env, params = envs_jax.make("cartpole-cost")
+>>> state = env.reset(jax.random.key(0), params)
 """
 
 from envs_jax.base import Box, Discrete, Env, EnvState

@@ -49,9 +49,7 @@ class Box(NamedTuple):
 
     def contains(self, x) -> bool:
         x = jnp.asarray(x)
-        return bool(
-            x.shape == self.shape and jnp.all(x >= self.low) and jnp.all(x <= self.high)
-        )
+        return bool(x.shape == self.shape and jnp.all(x >= self.low) and jnp.all(x <= self.high))
 
 
 class Discrete(NamedTuple):

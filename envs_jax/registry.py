@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from envs_jax.wrappers import TimeLimit
 
@@ -66,6 +67,7 @@ def _ensure_builtin() -> None:
     global _LOADED
     if not _LOADED:
         _LOADED = True
-        from envs_jax import classic  # noqa: F401  (registers on import)
-
-        from envs_jax import mjx  # noqa: F401  (registers lazily: imports mujoco on make)
+        from envs_jax import (
+            classic,  # noqa: F401  (registers on import)
+            mjx,  # noqa: F401  (registers lazily: imports mujoco on make)
+        )

@@ -5,7 +5,7 @@ Params of an MLP are a list of ``{"w": [in, out], "b": [out]}`` dicts.
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import jax
 import jax.numpy as jnp

@@ -5,7 +5,8 @@ Functions here are written for ONE env; callers vmap them over the env axis.
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
