@@ -79,11 +79,14 @@ class OffPolicyBatch(NamedTuple):
             for agents that do not use it, a same-shaped dummy (``edge_ready`` false).
         edge_ready: ``[]`` bool, true once D_c holds more than ``edge_min_size``
             transitions (thesis §4-1-2: lambda is held at 0 until then).
+        horizon_cost: ``[batch]`` sums of the next N costs of ``main`` (LAC's ``horizon``
+            Lyapunov, notes §1.2) when the trainer's ``horizon > 0``, else ``None``.
     """
 
     main: Transition
     edge: Transition
     edge_ready: jax.Array
+    horizon_cost: Any = None
 
 
 class Rollout(NamedTuple):

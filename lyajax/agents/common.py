@@ -1,0 +1,129 @@
+"""Networks shared by the SAC family (SAC, LAC, LSAC, SSAC): actor, twin Q, Lyapunov critic.
+
+All ``*_apply`` functions take ONE example (``[obs]``, ``[act]``); vmap over the batch.
+Parameters are plain pytrees (lists of ``{"w", "b"}`` dicts, :mod:`lyajax.nets`) with
+Glorot-uniform kernels and zero biases (TF1 default of the original code, notes §1.0; the
+code's Glorot-initialised first-layer bias of the critics is not reproduced).
+
+- Actor: MLP ``hidden`` with ``activation``, one linear layer giving ``[mean, log_std]``;
+  ``log_std`` clipped to [-20, 2]; action ``tanh(u)``, ``u ~ N(mean, std)`` with the exact
+  tanh log-det correction (notes §1.0 "Actor"); deterministic action ``tanh(mean)``.
+- Twin Q: two MLPs on ``concat(s, a)`` with a linear scalar output, stored STACKED (every
+  leaf has a leading axis of 2) so that both run as one vmapped matmul.
+- Lyapunov critic L_c(s, a) (notes §6 item 1), ``head``:
+  ``"sum_of_squares"``: ``L = sum_k f_k(s, a)^2`` where ``f`` is the MLP whose last layer
+  (``features`` units, 16 in the LAC paper table, notes §1.2) is a ReLU layer, so L >= 0
+  (HAN / SLC code and the LAC paper); ``"linear"``: a linear scalar output (GLC code,
+  notes §1.1/§1.4), which can be negative.
+
+Thesis §5-3-2 specifies two hidden layers of 256 tanh units for the actor, Q and Lyapunov
+networks; the original code uses ReLU (notes §1.0). ``activation`` selects it per agent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import distributions as D
+from lyajax import nets
+
+LYAPUNOV_HEADS = ("sum_of_squares", "linear")
+
+
+# --- actor --------------------------------------------------------------------------
+
+
+def actor_init(key: jax.Array, obs_size: int, action_size: int, hidden: Sequence[int]) -> list:
+    """Squashed-Gaussian actor: layers ``[obs, *hidden, 2 * act]``."""
+    return nets.mlp_init(key, [obs_size, *hidden, 2 * action_size])
+
+
+def actor_dist(params: list, obs: jax.Array, activation: str) -> tuple[jax.Array, jax.Array]:
+    """``(mean [act], log_std [act])`` with ``log_std`` clipped to [-20, 2] (notes §1.0)."""
+    out = nets.mlp_apply(params, obs, activation)
+    mean, log_std = jnp.split(out, 2, axis=-1)
+    return mean, D.clip_log_std(log_std)
+
+
+def actor_sample(
+    key: jax.Array, params: list, obs: jax.Array, activation: str
+) -> tuple[jax.Array, jax.Array]:
+    """Reparameterised ``(action [act] in (-1, 1), log_prob [])`` (thesis eq. 4-1's f_theta)."""
+    mean, log_std = actor_dist(params, obs, activation)
+    return D.tanh_gaussian_sample(key, mean, log_std)
+
+
+def actor_mode(params: list, obs: jax.Array, activation: str) -> jax.Array:
+    """Deterministic action ``tanh(mean)`` (evaluation)."""
+    return D.tanh_gaussian_mode(actor_dist(params, obs, activation)[0])
+
+
+def make_act(activation: str):
+    """``act(key, state, obs, deterministic=False)`` for agents whose state has ``.actor``."""
+
+    def act(key, state, obs, deterministic=False):
+        if deterministic:
+            return actor_mode(state.actor, obs, activation), {}
+        action, log_prob = actor_sample(key, state.actor, obs, activation)
+        return action, {"log_prob": log_prob}
+
+    return act
+
+
+# --- critics ------------------------------------------------------------------------
+
+
+def q_init(
+    key: jax.Array, obs_size: int, action_size: int, hidden: Sequence[int], num: int = 2
+) -> list:
+    """``num`` Q networks ``[obs + act, *hidden, 1]`` stacked on a leading axis."""
+    keys = jax.random.split(key, num)
+    return jax.vmap(lambda k: nets.mlp_init(k, [obs_size + action_size, *hidden, 1]))(keys)
+
+
+def q_apply(params: list, obs: jax.Array, action: jax.Array, activation: str) -> jax.Array:
+    """``[num]`` Q values of one ``(s, a)`` from stacked params."""
+    x = jnp.concatenate([obs, action], axis=-1)
+    return jax.vmap(lambda p: nets.mlp_apply(p, x, activation)[0])(params)
+
+
+def lyapunov_init(
+    key: jax.Array,
+    obs_size: int,
+    action_size: int,
+    hidden: Sequence[int],
+    head: str,
+    features: int = 16,
+) -> list:
+    """Lyapunov critic params (module docstring): ``[obs + act, *hidden, features or 1]``."""
+    if head not in LYAPUNOV_HEADS:
+        raise ValueError(f"lyapunov head = {head!r}; allowed: {', '.join(LYAPUNOV_HEADS)}")
+    out = features if head == "sum_of_squares" else 1
+    return nets.mlp_init(key, [obs_size + action_size, *hidden, out])
+
+
+def lyapunov_apply(
+    params: list, obs: jax.Array, action: jax.Array, activation: str, head: str
+) -> jax.Array:
+    """``[]`` L_c(s, a) for one example (sum of squared ReLU features, or linear)."""
+    x = jnp.concatenate([obs, action], axis=-1)
+    if head == "sum_of_squares":
+        f = nets.mlp_apply(params, x, activation, final_act="relu")
+        return jnp.sum(f * f)
+    return nets.mlp_apply(params, x, activation)[0]
+
+
+# --- helpers ------------------------------------------------------------------------
+
+
+def soft_update(target, online, tau: jax.Array):
+    """Polyak target update ``target <- tau online + (1 - tau) target`` (thesis Alg. 2)."""
+    return nets.polyak(target, online, tau)
+
+
+def batched(fn, *static):
+    """vmap ``fn(params, obs, action, *static)`` over a batch of ``(obs, action)``."""
+    return jax.vmap(lambda p, o, a: fn(p, o, a, *static), in_axes=(None, 0, 0))

@@ -1,0 +1,317 @@
+"""The off-policy trainer: one ``lax.scan`` of collect-k-steps / take-m-gradient-steps.
+
+Conventions every off-policy agent follows (SAC, LAC here; LSAC, SSAC, DDPG, LDDPG):
+
+- **Hparams.** Each agent module defines ``Hparams``, a NamedTuple of float32 ``[]``
+  scalars (learning rates, gamma, alpha3, target entropy, tau, initial values, clip
+  limits), and ``Config.hparams() -> Hparams``. ``agent.init(key, hparams=None)`` stores
+  them in the agent state (``state.hparams``; ``None`` means ``config.hparams()``) and
+  ``update`` reads them from there, so a vmapped ``Hparams`` batch is a sweep.
+- **act.** ``agent.act(key, state, obs, deterministic=False) -> (action, extras)`` for one
+  ``[obs]``; ``action`` ``[act]`` in [-1, 1] (the env rescales it), ``extras`` a dict
+  (may be empty). The trainer vmaps it over envs.
+- **update.** ``agent.update(key, state, batch, lr_scale) -> (state, metrics)`` with
+  ``batch`` an :class:`lyajax.types.OffPolicyBatch` and ``lr_scale`` a ``[]`` float32
+  factor in [0, 1] that the agent multiplies into the learning rates it decays (linear
+  decay to 0 over the budget, notes §1.0; 1.0 when ``OffPolicyConfig.lr_decay`` is off).
+  ``metrics`` is a flat dict of ``[]`` scalars named as in :mod:`lyajax.train.metrics`.
+  The trainer runs m updates per iteration with ``lax.scan`` and reports their mean.
+- **Batch.** ``batch.main`` is ``[batch_size]`` from the main buffer (with replacement);
+  ``batch.edge`` is ``[edge_batch_size]`` from the edge buffer D_c when
+  ``edge_buffer_size > 0`` (else the main batch again, with ``edge_ready`` false);
+  ``batch.edge_ready`` is true once D_c holds more than ``edge_min_size`` transitions;
+  ``batch.horizon_cost`` is ``[batch_size]`` N-step cost sums when ``horizon > 0`` (LAC's
+  ``horizon`` Lyapunov, notes §1.2), else ``None``.
+- **Edge set.** A transition enters D_c iff its ``safety_cost > 0`` (the code's
+  ``judge_safety_func``, notes §1.4).
+- **Trainer.** ``make_train(env, env_params, agent, config, hparams=None)`` returns a
+  :class:`lyajax.types.Trainer`: ``init(key, hparams=None) -> carry``,
+  ``run(carry, num_chunks) -> (carry, metrics)``, ``train(key, hparams=None)``. So
+  ``jax.vmap(trainer.train)(keys)`` sweeps seeds and ``jax.vmap(trainer.train)(keys, hb)``
+  sweeps hyperparameters. Each chunk ends with one deterministic evaluation on separate
+  eval envs (:func:`lyajax.rollout.evaluate`); metrics leaves are ``[num_chunks]``.
+- **Warm-up.** The first ``warmup_steps`` env steps use uniform random actions and no
+  gradient step is applied before then (code: training starts after ``min_memory_size =
+  1000`` transitions, notes §1.0). Updates are computed but discarded (``jnp.where``)
+  during warm-up so the scan has a static body.
+- **Time limits.** Transitions keep ``terminated`` and ``truncated`` apart; agents stop
+  bootstrapping on ``terminated`` only (the code's time-limit-as-terminal bug, notes §1.0,
+  is not reproduced; DESIGN.md §2).
+
+The loop is pure and contains no host syncs; jit it at the call site.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import buffers, rollout
+from lyajax.train import metrics as M
+from lyajax.train.config import check_positive_int, check_range
+from lyajax.types import Agent, OffPolicyBatch, Trainer, Transition
+
+_OWNER = "OffPolicyConfig"
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OffPolicyConfig:
+    """Shape-determining (static) settings of the off-policy loop (notes §1.0 defaults).
+
+    Attributes:
+        num_envs: parallel training envs.
+        total_steps: env-step budget summed over envs (rounded down to whole chunks).
+        steps_per_iter: env steps per iteration summed over envs, k (code: 100).
+        grad_steps_per_iter: gradient steps per iteration, m (code: 50 GLC / 80 HAN LAC).
+        batch_size: main minibatch size (Tables 5-2/5-3: 256).
+        buffer_size: main buffer capacity in transitions (code: 1e6), capped at total_steps.
+        warmup_steps: random-action env steps before the first update (code: 1000).
+        eval_every: env steps between evaluations (code: 2048), rounded to whole iterations.
+        eval_episodes: deterministic evaluation episodes per evaluation (code: 10).
+        edge_buffer_size: capacity of the edge buffer D_c; 0 disables it (LSAC code: 1e6).
+        edge_batch_size: minibatch size drawn from D_c (code: 256).
+        edge_min_size: D_c must hold MORE than this many transitions for ``edge_ready``
+            (code: 256, notes §1.4).
+        horizon: N of the N-step cost sums handed to the agent; 0 = none (LAC ``horizon``
+            Lyapunov needs it equal to its own N).
+        lr_decay: linear learning-rate decay to 0 over the budget (notes §1.0).
+    """
+
+    num_envs: int = 1
+    total_steps: int = 100_000
+    steps_per_iter: int = 100
+    grad_steps_per_iter: int = 50
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    warmup_steps: int = 1000
+    eval_every: int = 2048
+    eval_episodes: int = 10
+    edge_buffer_size: int = 0
+    edge_batch_size: int = 256
+    edge_min_size: int = 256
+    horizon: int = 0
+    lr_decay: bool = True
+
+    def __post_init__(self):
+        for f in ("num_envs", "total_steps", "steps_per_iter", "grad_steps_per_iter"):
+            check_positive_int(_OWNER, f, getattr(self, f))
+        for f in ("batch_size", "eval_every", "eval_episodes", "edge_batch_size"):
+            check_positive_int(_OWNER, f, getattr(self, f))
+        for f in ("warmup_steps", "edge_buffer_size", "edge_min_size", "horizon"):
+            check_positive_int(_OWNER, f, getattr(self, f), minimum=0)
+        check_positive_int(_OWNER, "buffer_size", self.buffer_size, minimum=self.num_envs)
+        if self.steps_per_iter % self.num_envs:
+            raise ValueError(
+                f"{_OWNER}.steps_per_iter = {self.steps_per_iter} must be a multiple of "
+                f"num_envs = {self.num_envs}"
+            )
+        check_range(_OWNER, "batch_size", self.batch_size, 1, self.capacity)
+        if self.total_steps < self.steps_per_eval:
+            raise ValueError(
+                f"{_OWNER}.total_steps = {self.total_steps} is below one evaluation chunk "
+                f"({self.steps_per_eval} env steps); allowed: >= {self.steps_per_eval}"
+            )
+        if self.edge_buffer_size:
+            check_range(_OWNER, "edge_buffer_size", self.edge_buffer_size, self.num_envs)
+            check_range(_OWNER, "edge_batch_size", self.edge_batch_size, 1, self.edge_buffer_size)
+            check_range(_OWNER, "edge_min_size", self.edge_min_size, 0, self.edge_buffer_size - 1)
+        if self.horizon > self.rows:
+            raise ValueError(
+                f"{_OWNER}.horizon = {self.horizon} exceeds the buffer's {self.rows} time rows"
+            )
+
+    @property
+    def env_steps_per_iter(self) -> int:
+        """Steps each env takes per iteration."""
+        return self.steps_per_iter // self.num_envs
+
+    @property
+    def iters_per_eval(self) -> int:
+        return max(1, round(self.eval_every / self.steps_per_iter))
+
+    @property
+    def steps_per_eval(self) -> int:
+        return self.iters_per_eval * self.steps_per_iter
+
+    @property
+    def num_evals(self) -> int:
+        return self.total_steps // self.steps_per_eval
+
+    @property
+    def budget(self) -> int:
+        """Env steps actually taken (``total_steps`` rounded down to whole chunks)."""
+        return self.num_evals * self.steps_per_eval
+
+    @property
+    def rows(self) -> int:
+        """Time rows of the main buffer (capacity per env)."""
+        cap = min(self.buffer_size, max(self.total_steps, self.num_envs))
+        return max(1, cap // self.num_envs)
+
+    @property
+    def capacity(self) -> int:
+        return self.rows * self.num_envs
+
+
+class OffPolicyCarry(NamedTuple):
+    """Everything the loop carries (one seed)."""
+
+    agent: Any
+    env: Any
+    buffer: buffers.ReplayState
+    edge: buffers.EdgeState | None
+    key: jax.Array
+    env_steps: jax.Array
+
+
+def _example_transition(env, env_params, obs_size: int, action_size: int):
+    st = env.reset(jax.random.key(0), env_params)
+    f = jnp.zeros((), jnp.float32)
+    return Transition(
+        obs=jnp.zeros((obs_size,), st.obs.dtype),
+        action=jnp.zeros((action_size,), jnp.float32),
+        reward=f,
+        cost=f,
+        safety_cost=f,
+        next_obs=jnp.zeros((obs_size,), st.obs.dtype),
+        terminated=f,
+        truncated=f,
+    )
+
+
+def make_train(
+    env: Any, env_params: Any, agent: Agent, config: OffPolicyConfig, hparams: Any = None
+) -> Trainer:
+    """Build the pure off-policy training functions (see the module docstring).
+
+    Args:
+        env: an env with the protocol of DESIGN.md §4 (``obs_size``, ``action_size``,
+            ``max_steps``, ``reset``, ``step``), e.g. from ``envs_jax.make``.
+        env_params: its params (used for training and evaluation envs).
+        agent: an off-policy :class:`lyajax.types.Agent`.
+        config: static loop settings.
+        hparams: default agent ``Hparams`` when ``init``/``train`` get none (``None``:
+            the agent's own defaults).
+
+    Returns:
+        A :class:`lyajax.types.Trainer`.
+    """
+    if not isinstance(config, OffPolicyConfig):
+        raise ValueError(f"make_train: config must be an OffPolicyConfig, got {type(config)}")
+    cfg = config
+    n, act_size = cfg.num_envs, env.action_size
+    example = jax.eval_shape(
+        lambda: _example_transition(env, env_params, env.obs_size, env.action_size)
+    )
+    example = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), example)
+
+    def init(key, hp=None):
+        hp = hparams if hp is None else hp
+        k_agent, k_env, k_loop = jax.random.split(key, 3)
+        env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), env_params)
+        edge = buffers.edge_init(example, cfg.edge_buffer_size) if cfg.edge_buffer_size else None
+        return OffPolicyCarry(
+            agent=agent.init(k_agent, hp),
+            env=env_state,
+            buffer=buffers.replay_init(example, cfg.rows, n),
+            edge=edge,
+            key=k_loop,
+            env_steps=jnp.zeros((), jnp.int32),
+        )
+
+    def collect_step(carry: OffPolicyCarry, key):
+        k_act, k_rand, k_env = jax.random.split(key, 3)
+        acts, _ = jax.vmap(agent.act, in_axes=(0, None, 0))(
+            jax.random.split(k_act, n), carry.agent, carry.env.obs
+        )
+        rand = jax.random.uniform(k_rand, (n, act_size), jnp.float32, -1.0, 1.0)
+        acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
+        env_state, tr, _ = jax.vmap(rollout.env_step, in_axes=(None, None, 0, 0, 0))(
+            env, env_params, jax.random.split(k_env, n), carry.env, acts
+        )
+        buf = buffers.replay_add(carry.buffer, tr)
+        edge = carry.edge
+        if edge is not None:
+            edge = buffers.edge_add(edge, tr, tr.safety_cost > 0)
+        carry = carry._replace(env=env_state, buffer=buf, edge=edge, env_steps=carry.env_steps + n)
+        return carry, (tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean())
+
+    def sample_batch(key, carry: OffPolicyCarry) -> OffPolicyBatch:
+        k_main, k_edge = jax.random.split(key)
+        main, hcost = buffers.replay_sample(k_main, carry.buffer, cfg.batch_size, cfg.horizon)
+        if carry.edge is None:
+            return OffPolicyBatch(main, main, jnp.zeros((), bool), hcost)
+        edge = buffers.edge_sample(k_edge, carry.edge, cfg.edge_batch_size)
+        return OffPolicyBatch(main, edge, carry.edge.size > cfg.edge_min_size, hcost)
+
+    def iteration(carry: OffPolicyCarry, _):
+        key, k_col, k_upd = jax.random.split(carry.key, 3)
+        carry = carry._replace(key=key)
+        carry, step_stats = jax.lax.scan(
+            collect_step, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
+        )
+        ready = (carry.env_steps >= cfg.warmup_steps) & (carry.buffer.rows >= max(cfg.horizon, 1))
+        lr_scale = jnp.float32(1.0)
+        if cfg.lr_decay:
+            lr_scale = jnp.clip(1.0 - carry.env_steps.astype(jnp.float32) / cfg.budget, 0.0, 1.0)
+
+        def grad_step(agent_state, k):
+            k_batch, k_agent = jax.random.split(k)
+            batch = sample_batch(k_batch, carry)
+            return agent.update(k_agent, agent_state, batch, lr_scale)
+
+        new_agent, upd = jax.lax.scan(
+            grad_step, carry.agent, jax.random.split(k_upd, cfg.grad_steps_per_iter)
+        )
+        agent_state = jax.tree.map(lambda a, b: jnp.where(ready, a, b), new_agent, carry.agent)
+        stats = M.mean(upd)
+        stats[M.LEARNING_RATE_SCALE] = lr_scale
+        rew, cost, scost = (s.mean() for s in step_stats)
+        stats.update({M.STEP_REWARD: rew, M.STEP_COST: cost, M.STEP_SAFETY_COST: scost})
+        return carry._replace(agent=agent_state), (stats, ready)
+
+    def chunk(carry: OffPolicyCarry, _):
+        carry, (stats, ready) = jax.lax.scan(iteration, carry, None, length=cfg.iters_per_eval)
+        out = M.masked_mean({k: v for k, v in stats.items() if k.startswith("train/")}, ready)
+        for k in (M.STEP_REWARD, M.STEP_COST, M.STEP_SAFETY_COST):
+            out[k] = stats[k].mean()
+        key, k_eval = jax.random.split(carry.key)
+        carry = carry._replace(key=key)
+        policy = lambda k, o: agent.act(k, carry.agent, o, deterministic=True)[0]
+        out.update(
+            rollout.evaluate(env, env_params, policy, k_eval, cfg.eval_episodes, env.max_steps)
+        )
+        out[M.ENV_STEPS] = carry.env_steps
+        out[M.BUFFER_SIZE] = buffers.replay_size(carry.buffer).astype(jnp.float32)
+        edge_size = carry.edge.size if carry.edge is not None else jnp.zeros((), jnp.int32)
+        out[M.EDGE_BUFFER_SIZE] = edge_size.astype(jnp.float32)
+        return carry, out
+
+    def run(carry: OffPolicyCarry, num_chunks: int):
+        return jax.lax.scan(chunk, carry, None, length=int(num_chunks))
+
+    def train(key, hp=None):
+        return run(init(key, hp), cfg.num_evals)
+
+    return Trainer(
+        init=init, run=run, train=train, num_evals=cfg.num_evals, steps_per_eval=cfg.steps_per_eval
+    )
+
+
+def check_budget(config: OffPolicyConfig) -> dict[str, int]:
+    """Derived sizes of a config, for logs (all static ints)."""
+    return {
+        "num_evals": config.num_evals,
+        "iters_per_eval": config.iters_per_eval,
+        "steps_per_eval": config.steps_per_eval,
+        "budget": config.budget,
+        "buffer_capacity": config.capacity,
+        "grad_steps": config.num_evals * config.iters_per_eval * config.grad_steps_per_iter,
+        "grad_steps_per_env_step_x1000": math.floor(
+            1000 * config.grad_steps_per_iter / config.steps_per_iter
+        ),
+    }
