@@ -1,0 +1,194 @@
+"""Pieces shared by the on-policy agents (PPO, LPPO, SPPO; reused by CPO/LCPO).
+
+- Gaussian MLP policy with a state-independent log-std and value / Lyapunov MLPs, with the
+  OpenAI-baselines structure the thesis adopts (§5-3-1: two hidden layers of 64 tanh units;
+  reference notes §1.6: orthogonal init with gain sqrt(2), policy-mean output gain 0.01,
+  value output gain 1, log-std initialised at 0, no tanh squash on the action).
+- Running observation normalisation (baselines ``VecNormalize``: ``eps 1e-8``, initial
+  count ``1e-4``, clip 10; reference notes §1.6).
+- :func:`minibatch_sgd`: E epochs x M shuffled minibatches in ``lax.scan`` (baselines PPO2).
+- :class:`OnPolicyState`, the agent-state convention of the on-policy trainer: a NamedTuple
+  with an ``hparams`` field (the trainer swaps it in to vmap over hyperparameters).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from lyajax import nets, optim
+from lyajax.distributions import gaussian_log_prob, gaussian_sample
+
+SQRT2 = math.sqrt(2.0)
+OBS_CLIP = 10.0  # VecNormalize clipob (reference notes §1.6)
+OBS_EPS = 1e-8
+
+
+class RunningStats(NamedTuple):
+    """Running mean / variance of observations (parallel Welford merge).
+
+    Attributes:
+        mean: ``[obs]``; var: ``[obs]``; count: ``[]`` (starts at 1e-4 as baselines).
+    """
+
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+
+class OnPolicyState(NamedTuple):
+    """State of a PPO-family agent.
+
+    Attributes:
+        params: dict of parameter pytrees (``policy``, ``value``, and e.g. ``lyapunov``).
+        opt_state: optax state of the single Adam over ``params``.
+        obs_stats: :class:`RunningStats` used to normalise observations.
+        hparams: the agent's ``Hparams`` (float32 scalars, vmappable).
+        duals: dict of ``[]`` float32 scalars outside gradient descent
+            (``lagrange_multiplier``, ``alpha3``, ...); empty for PPO.
+        num_updates: ``[]`` int32, number of completed ``update`` calls.
+    """
+
+    params: dict
+    opt_state: Any
+    obs_stats: RunningStats
+    hparams: Any
+    duals: dict
+    num_updates: jax.Array
+
+
+# --- networks -------------------------------------------------------------------------
+
+
+def policy_init(key, obs_size: int, action_size: int, hidden: Sequence[int], init_log_std=0.0):
+    """Gaussian policy params: ``trunk`` (tanh MLP), ``mean`` (dense, gain 0.01), ``log_std``.
+
+    Returns:
+        dict with ``trunk`` (list of layers ``[obs, *hidden]``), ``mean`` (layer
+        ``[hidden[-1], act]``) and ``log_std`` ``[act]``.
+    """
+    k_trunk, k_mean = jax.random.split(key)
+    trunk = nets.mlp_init(k_trunk, [obs_size, *hidden], init="orthogonal", gain=SQRT2)
+    mean = nets.dense_init(k_mean, hidden[-1], action_size, init="orthogonal", gain=0.01)
+    log_std = jnp.full((action_size,), init_log_std, jnp.float32)
+    return {"trunk": trunk, "mean": mean, "log_std": log_std}
+
+
+def policy_features(params, obs: jax.Array, activation: str = "tanh") -> jax.Array:
+    """Latent of the policy trunk, ``[..., hidden[-1]]`` (all layers use ``activation``)."""
+    return nets.mlp_apply(params["trunk"], obs, act=activation, final_act=activation)
+
+
+def policy_apply(params, obs: jax.Array, activation: str = "tanh"):
+    """``(mean [..., act], log_std [..., act])`` of the Gaussian policy at ``obs [..., obs]``."""
+    h = policy_features(params, obs, activation)
+    mean = h @ params["mean"]["w"] + params["mean"]["b"]
+    return mean, jnp.broadcast_to(params["log_std"], mean.shape)
+
+
+def value_init(key, obs_size: int, hidden: Sequence[int]):
+    """Scalar-output MLP ``[obs, *hidden, 1]``, orthogonal gain sqrt(2), output gain 1."""
+    return nets.mlp_init(key, [obs_size, *hidden, 1], init="orthogonal", gain=SQRT2, last_gain=1.0)
+
+
+def value_apply(params, obs: jax.Array, activation: str = "tanh") -> jax.Array:
+    """V(s) of ``obs [..., obs]`` -> ``[...]``."""
+    return nets.mlp_apply(params, obs, act=activation)[..., 0]
+
+
+def sample_action(key, mean, log_std, deterministic: bool):
+    """Sample (or take the mean) and its log-prob; no squash (baselines DiagGaussian)."""
+    action = mean if deterministic else gaussian_sample(key, mean, log_std)
+    return action, gaussian_log_prob(action, mean, log_std)
+
+
+# --- observation normalisation ---------------------------------------------------------
+
+
+def stats_init(obs_size: int) -> RunningStats:
+    return RunningStats(
+        mean=jnp.zeros((obs_size,), jnp.float32),
+        var=jnp.ones((obs_size,), jnp.float32),
+        count=jnp.asarray(1e-4, jnp.float32),
+    )
+
+
+def stats_update(stats: RunningStats, batch: jax.Array) -> RunningStats:
+    """Merge a batch ``[B, obs]`` into the running moments (Chan et al. parallel update)."""
+    b_mean = jnp.mean(batch, axis=0)
+    b_var = jnp.var(batch, axis=0)
+    b_count = jnp.asarray(batch.shape[0], jnp.float32)
+    delta = b_mean - stats.mean
+    total = stats.count + b_count
+    mean = stats.mean + delta * b_count / total
+    m2 = stats.var * stats.count + b_var * b_count + delta**2 * stats.count * b_count / total
+    return RunningStats(mean=mean, var=m2 / total, count=total)
+
+
+def normalize_obs(stats: RunningStats, obs: jax.Array, enabled: bool) -> jax.Array:
+    """``clip((obs - mean) / sqrt(var + 1e-8), -10, 10)`` when ``enabled`` (static)."""
+    if not enabled:
+        return obs
+    z = (obs - stats.mean) / jnp.sqrt(stats.var + OBS_EPS)
+    return jnp.clip(z, -OBS_CLIP, OBS_CLIP)
+
+
+# --- minibatch SGD --------------------------------------------------------------------
+
+
+def minibatch_sgd(
+    key: jax.Array,
+    params: Any,
+    opt_state: Any,
+    batch: Any,
+    loss_fn: Callable[[Any, Any], tuple[jax.Array, dict]],
+    tx: optax.GradientTransformation,
+    lr: jax.Array,
+    num_epochs: int,
+    num_minibatches: int,
+) -> tuple[Any, Any, dict]:
+    """E epochs of M shuffled minibatches of ``batch`` (leading axis ``[B]``), Adam each.
+
+    Args:
+        key: PRNG key for the per-epoch permutations.
+        batch: pytree of ``[B, ...]`` arrays; ``B`` must be divisible by ``num_minibatches``
+            (callers validate before tracing, with a message naming their config field).
+        loss_fn: ``loss_fn(params, minibatch) -> (loss, metrics)``.
+        lr: ``[]`` learning rate for this update (traced, e.g. linearly decayed).
+
+    Returns:
+        ``(params, opt_state, metrics)`` with metrics averaged over all E*M steps, plus
+        ``train/grad_norm`` (before clipping).
+    """
+    n = jax.tree.leaves(batch)[0].shape[0]
+    size = n // num_minibatches
+    grad_fn = jax.value_and_grad(loss_fn, has_aux=True)
+
+    def minibatch_step(carry, mb):
+        p, o = carry
+        (_, metrics), grads = grad_fn(p, mb)
+        metrics = dict(metrics, **{"train/grad_norm": optax.global_norm(grads)})
+        p, o = optim.apply(tx, o, p, grads, lr)
+        return (p, o), metrics
+
+    def epoch(carry, k):
+        perm = jax.random.permutation(k, n)
+        shuffled = jax.tree.map(
+            lambda x: x[perm].reshape((num_minibatches, size) + x.shape[1:]), batch
+        )
+        return jax.lax.scan(minibatch_step, carry, shuffled)
+
+    (params, opt_state), metrics = jax.lax.scan(
+        epoch, (params, opt_state), jax.random.split(key, num_epochs)
+    )
+    return params, opt_state, jax.tree.map(jnp.mean, metrics)
+
+
+def flatten_time_env(tree: Any) -> Any:
+    """Merge the leading ``[T, N]`` axes of every leaf into ``[T * N]``."""
+    return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)

@@ -1,0 +1,292 @@
+"""PPO (clipped surrogate, thesis eq. 4-11) with OpenAI-baselines PPO2 defaults.
+
+The thesis uses baselines' PPO2 as its PPO and as the base of LPPO (§4-2-1, §5-3-1,
+Table 5-1); reference notes §1.6 lists what PPO2 does. Defaults and sources:
+
+- nets: 64-64 tanh policy and separate 64-64 tanh value, state-independent log-std,
+  orthogonal init (``onpolicy_common``) - thesis §5-3-1 / notes §1.6;
+- 10 epochs x 32 minibatches, clip 0.2, gamma 0.99, GAE lambda 0.95, lr 3e-4, entropy 0 -
+  Table 5-1 (Point-Circle column); linear lr decay ``lr (1 - progress)``, Adam eps 1e-5,
+  global-norm clip 0.5, per-minibatch advantage normalisation, clipped value loss with
+  coefficient 0.5, running observation normalisation - baselines PPO2 (notes §1.6);
+- the value target bootstraps through time-limit truncations from the true next
+  observation (baselines treats them as terminals: a known bug, not reproduced).
+
+Not done: baselines' reward normalisation (``VecNormalize`` return scaling) - rewards are
+used as the env gives them.
+
+:func:`make_family` is the PPO-family builder that LPPO and SPPO extend through
+:class:`Hooks` (extra networks, batch fields, loss terms, multiplier updates).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import nets, optim
+from lyajax.agents import onpolicy_common as common
+from lyajax.distributions import gaussian_entropy, gaussian_log_prob
+from lyajax.losses import ppo as ppo_loss
+from lyajax.losses.gae import gae_batch
+from lyajax.train.config import check_choice, check_positive_int, check_range
+from lyajax.train.on_policy import PROGRESS
+from lyajax.types import Agent
+
+FAMILY = "on_policy"
+
+
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars of PPO (vmappable)."""
+
+    learning_rate: jax.Array
+    clip_eps: jax.Array
+    gamma: jax.Array
+    gae_lambda: jax.Array
+    ent_coef: jax.Array
+    vf_coef: jax.Array
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Config:
+    """PPO settings; defaults = Table 5-1 (Point-Circle) and baselines PPO2 (notes §1.6)."""
+
+    ALGO: ClassVar[str] = "ppo"
+
+    hidden: tuple = (64, 64)  # hidden widths of policy and value nets (thesis §5-3-1)
+    activation: str = "tanh"  # hidden activation (thesis §5-3-1)
+    num_epochs: int = 10  # SGD epochs per rollout (baselines noptepochs)
+    num_minibatches: int = 32  # minibatches per epoch; must divide T*N (Table 5-1)
+    learning_rate: float = 3e-4  # Adam step size (Table 5-1)
+    lr_decay: bool = True  # linear decay to 0 over the run (baselines)
+    clip_eps: float = 0.2  # clip range delta of eq. (4-11), in (0, 1) (baselines)
+    gamma: float = 0.99  # discount (Table 5-1)
+    gae_lambda: float = 0.95  # GAE parameter (Table 5-1)
+    ent_coef: float = 0.0  # entropy bonus (Table 5-1)
+    vf_coef: float = 0.5  # value-loss weight in the joint loss (baselines)
+    max_grad_norm: float = 0.5  # global-norm gradient clip; 0 = off (baselines)
+    adam_eps: float = 1e-5  # Adam epsilon (baselines)
+    clip_value_loss: bool = True  # PPO2 clipped value loss (False: thesis Alg. 4 plain MSE)
+    normalize_advantages: bool = True  # per-minibatch advantage normalisation (baselines)
+    normalize_obs: bool = True  # running observation normalisation (baselines VecNormalize)
+    init_log_std: float = 0.0  # initial state-independent log-std (baselines)
+
+    def __post_init__(self):
+        self._validate()
+
+    def _validate(self) -> None:
+        owner = f"{self.ALGO}.Config"
+        if (
+            not isinstance(self.hidden, tuple)
+            or not self.hidden
+            or not all(isinstance(h, int) and h > 0 for h in self.hidden)
+        ):
+            raise ValueError(
+                f"{owner}.hidden = {self.hidden!r} must be a non-empty tuple of ints > 0"
+            )
+        check_choice(owner, "activation", self.activation, tuple(nets.ACTIVATIONS))
+        check_positive_int(owner, "num_epochs", self.num_epochs)
+        check_positive_int(owner, "num_minibatches", self.num_minibatches)
+        check_range(owner, "learning_rate", self.learning_rate, 0.0, 1.0, lo_open=True)
+        check_range(owner, "clip_eps", self.clip_eps, 0.0, 1.0, lo_open=True, hi_open=True)
+        check_range(owner, "gamma", self.gamma, 0.0, 1.0)
+        check_range(owner, "gae_lambda", self.gae_lambda, 0.0, 1.0)
+        check_range(owner, "ent_coef", self.ent_coef, 0.0)
+        check_range(owner, "vf_coef", self.vf_coef, 0.0)
+        check_range(owner, "max_grad_norm", self.max_grad_norm, 0.0)
+        check_range(owner, "adam_eps", self.adam_eps, 0.0, lo_open=True)
+        check_range(owner, "init_log_std", self.init_log_std, -20.0, 2.0)
+
+    def hparams(self) -> Hparams:
+        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
+
+
+# Table 5-1 per env (minibatch count, learning rate, entropy); other envs: baselines.
+_TABLE_5_1 = {
+    "point-circle": dict(num_minibatches=32, learning_rate=3e-4),
+    "ant": dict(num_minibatches=32, learning_rate=3e-4),
+    "halfcheetah": dict(num_minibatches=32, learning_rate=3e-4),
+    "half-cheetah": dict(num_minibatches=32, learning_rate=3e-4),
+    "quadrotor": dict(num_minibatches=16, learning_rate=1e-3),
+}
+
+
+def table_5_1(env_name: str) -> dict:
+    """Table 5-1 overrides for ``env_name`` (matched by prefix; ``{}`` if not listed)."""
+    for prefix, values in _TABLE_5_1.items():
+        if env_name.startswith(prefix):
+            return dict(values)
+    return {}
+
+
+def default_config(env_name: str) -> Config:
+    """PPO defaults for ``env_name`` (Table 5-1 where it has a column, else baselines)."""
+    return Config(**table_5_1(env_name))
+
+
+class Hooks(NamedTuple):
+    """Extension points of :func:`make_family` (all pure; shapes per docstring).
+
+    - ``init_params(key) -> dict`` extra parameter subtrees (e.g. ``{"lyapunov": ...}``).
+    - ``init_duals() -> dict`` of ``[]`` float32 scalars (multipliers, alpha3, ...).
+    - ``prepare(state, rollout, batch) -> dict`` extra ``[T, N]`` batch fields, given the
+      ``[T, N]`` base batch (normalised ``obs``/``next_obs``, ``adv``, ``ret``, ...).
+    - ``loss(params, mb, state, r) -> (loss, metrics)`` extra minibatch loss; ``r`` is the
+      ``[B]`` ratio with gradient.
+    - ``post_update(state, batch, rollout) -> (duals, metrics)`` after SGD, with the
+      updated ``state`` and the flat ``[T*N]`` batch.
+    """
+
+    init_params: Callable = lambda key: {}
+    init_duals: Callable = lambda: {}
+    prepare: Callable = lambda state, rollout, batch: {}
+    loss: Callable = lambda params, mb, state, r: (jnp.zeros((), jnp.float32), {})
+    post_update: Callable = lambda state, batch, rollout: (state.duals, {})
+
+
+def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
+    """PPO agent (``Agent(init, act, update)``) for ``[obs_size]`` obs, ``[action_size]`` acts."""
+    return make_family(obs_size, action_size, config or Config(), Hooks())
+
+
+def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -> Agent:
+    """The PPO-family agent: baselines PPO2 update plus the extensions in ``hooks``.
+
+    ``act`` returns extras ``log_prob []``, ``mean [act]``, ``log_std [act]``.
+    ``update(key, state, rollout)`` computes values of ``obs`` and of the TRUE
+    ``next_obs`` with the pre-update params, GAE (``lyajax.losses.gae``), runs
+    ``num_epochs x num_minibatches`` Adam steps on the joint loss
+    ``-J_clip + vf_coef * L_V - ent_coef * H + hooks.loss``, calls
+    ``hooks.post_update``, and finally merges the rollout's observations into the
+    normaliser (after SGD, so the ratio starts at exactly 1).
+    """
+    tx = optim.adam(eps=config.adam_eps, max_grad_norm=config.max_grad_norm or None)
+    act_name = config.activation
+
+    def init(key):
+        k_pi, k_v, k_x = jax.random.split(key, 3)
+        params = {
+            "policy": common.policy_init(
+                k_pi, obs_size, action_size, config.hidden, config.init_log_std
+            ),
+            "value": common.value_init(k_v, obs_size, config.hidden),
+        }
+        params.update(hooks.init_params(k_x))
+        return common.OnPolicyState(
+            params=params,
+            opt_state=tx.init(params),
+            obs_stats=common.stats_init(obs_size),
+            hparams=config.hparams(),
+            duals={k: jnp.float32(v) for k, v in hooks.init_duals().items()},
+            num_updates=jnp.zeros((), jnp.int32),
+        )
+
+    def act(key, state, obs, deterministic=False):
+        x = common.normalize_obs(state.obs_stats, obs, config.normalize_obs)
+        mean, log_std = common.policy_apply(state.params["policy"], x, act_name)
+        action, log_prob = common.sample_action(key, mean, log_std, deterministic)
+        return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
+
+    def prepare(state, rollout):
+        tr, hp = rollout.transitions, state.hparams
+        norm = lambda o: common.normalize_obs(state.obs_stats, o, config.normalize_obs)
+        obs, next_obs = norm(tr.obs), norm(tr.next_obs)
+        v = common.value_apply(state.params["value"], obs, act_name)
+        v_next = common.value_apply(state.params["value"], next_obs, act_name)
+        adv, ret = gae_batch(
+            tr.reward, v, v_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda
+        )
+        batch = {
+            "obs": obs,
+            "next_obs": next_obs,
+            "action": tr.action,
+            "log_prob": rollout.extras["log_prob"],
+            "value": v,
+            "adv": adv,
+            "ret": ret,
+            "safety_cost": tr.safety_cost,
+            "terminated": tr.terminated,
+            "truncated": tr.truncated,
+        }
+        batch.update(hooks.prepare(state, rollout, batch))
+        return common.flatten_time_env(batch)
+
+    def minibatch_loss(params, mb, state):
+        hp = state.hparams
+        mean, log_std = common.policy_apply(params["policy"], mb["obs"], act_name)
+        log_prob = gaussian_log_prob(mb["action"], mean, log_std)
+        adv = ppo_loss.normalize(mb["adv"]) if config.normalize_advantages else mb["adv"]
+        pg, diag = ppo_loss.policy_loss(log_prob, mb["log_prob"], adv, hp.clip_eps)
+        v = common.value_apply(params["value"], mb["obs"], act_name)
+        vf = ppo_loss.value_loss(v, mb["value"], mb["ret"], hp.clip_eps, config.clip_value_loss)
+        entropy = jnp.mean(gaussian_entropy(log_std))
+        extra, extra_metrics = hooks.loss(
+            params, mb, state, ppo_loss.ratio(log_prob, mb["log_prob"])
+        )
+        loss = pg + hp.vf_coef * vf - hp.ent_coef * entropy + extra
+        metrics = {
+            "train/policy_loss": pg,
+            "train/value_loss": vf,
+            "train/entropy": entropy,
+            "train/loss": loss,
+            **diag,
+            **extra_metrics,
+        }
+        return loss, metrics
+
+    def update(key, state, rollout):
+        batch_size = _check_batch(config, rollout)
+        hp = state.hparams
+        progress = rollout.extras[PROGRESS]
+        rollout = rollout._replace(
+            extras={k: v for k, v in rollout.extras.items() if k != PROGRESS}
+        )
+        batch = prepare(state, rollout)
+        lr = hp.learning_rate * (1.0 - progress) if config.lr_decay else hp.learning_rate
+        params, opt_state, metrics = common.minibatch_sgd(
+            key,
+            state.params,
+            state.opt_state,
+            batch,
+            lambda p, mb: minibatch_loss(p, mb, state),
+            tx,
+            lr,
+            config.num_epochs,
+            config.num_minibatches,
+        )
+        state = state._replace(params=params, opt_state=opt_state)
+        duals, extra_metrics = hooks.post_update(state, batch, rollout)
+        obs_stats = state.obs_stats
+        if config.normalize_obs:
+            obs_stats = common.stats_update(
+                obs_stats, rollout.transitions.obs.reshape(batch_size, -1)
+            )
+        state = state._replace(duals=duals, obs_stats=obs_stats, num_updates=state.num_updates + 1)
+        metrics = dict(metrics, **extra_metrics)
+        metrics["train/learning_rate"] = lr
+        metrics["train/explained_variance"] = _explained_variance(batch["value"], batch["ret"])
+        return state, metrics
+
+    return Agent(init=init, act=act, update=update)
+
+
+def _check_batch(config: Config, rollout: Any) -> int:
+    """Trace-time check that the minibatch count divides T*N; returns T*N."""
+    t_len, n = rollout.transitions.reward.shape[:2]
+    size = t_len * n
+    if size % config.num_minibatches:
+        raise ValueError(
+            f"{config.ALGO}.Config.num_minibatches = {config.num_minibatches} does not divide "
+            f"the rollout batch T*N = {size} (unroll_length {t_len} x num_envs {n}); "
+            "allowed: a divisor of T*N"
+        )
+    return size
+
+
+def _explained_variance(pred: jax.Array, target: jax.Array) -> jax.Array:
+    var = jnp.var(target)
+    return jnp.where(var > 0, 1.0 - jnp.var(target - pred) / jnp.maximum(var, 1e-12), 0.0)
