@@ -1,0 +1,468 @@
+"""The ``lyajax`` command line: ``list``, ``train``, ``plot`` (issue 3 §5, DESIGN.md §1).
+
+``lyajax train`` builds one trainer for all seeds (``vmap``), compiles its chunked form
+once, and drives it from the host: after every compiled chunk it appends the chunk's
+evaluations to ``metrics.csv``, moves the progress bar, checks for NaN and (every
+``--checkpoint-secs``) saves the carry so that ``lyajax train --resume RUN_DIR``
+continues bit-identically. Bad input (unknown algorithm, env or config field,
+out-of-range values, an existing non-empty ``--out``) fails before compiling.
+
+Library use: :func:`build` returns the trainer, :func:`train_run` drives it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from lyajax import runs
+
+STEPS_FIELDS = ("total_steps", "total_env_steps", "num_steps", "steps")
+
+
+class DivergedError(RuntimeError):
+    """A metric became NaN or infinite; the message names the metric, seed and env step."""
+
+
+class Built(NamedTuple):
+    """A trainer and everything ``config.json`` records about it."""
+
+    trainer: Any
+    configs: dict  # section name -> config dataclass (e.g. {"agent": ..., "train": ...})
+    spec: dict  # algo, env, family, sets, steps: enough to rebuild the same trainer
+
+
+# ----------------------------------------------------------------------------- --set values
+
+
+def _coerce(default: Any, text: str, where: str) -> Any:
+    """Parse ``text`` to the type of ``default`` (bool, int, float, str, tuple, None)."""
+    try:
+        if isinstance(default, bool):
+            low = text.strip().lower()
+            if low not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return low in ("true", "1", "yes")
+        if isinstance(default, int):
+            value = float(text)
+            if not value.is_integer():
+                raise ValueError
+            return int(value)
+        if isinstance(default, float):
+            return float(text)
+        if isinstance(default, tuple | list):
+            proto = default[0] if len(default) else 0
+            parts = [p for p in text.replace("(", "").replace(")", "").split(",") if p.strip()]
+            return type(default)(_coerce(proto, p.strip(), where) for p in parts)
+        if default is None:
+            for cast in (int, float):
+                try:
+                    return cast(text)
+                except ValueError:
+                    pass
+            return None if text.lower() == "none" else text
+        return type(default)(text)
+    except (ValueError, TypeError):
+        kind = type(default).__name__
+        raise ValueError(f"{where}: cannot parse {text!r} as {kind}") from None
+
+
+def _fields(config: Any) -> dict[str, Any]:
+    if dataclasses.is_dataclass(config):
+        return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    return dict(config._asdict())
+
+
+def _replace(config: Any, changes: dict) -> Any:
+    if dataclasses.is_dataclass(config):
+        return dataclasses.replace(config, **changes)  # __post_init__ validates
+    return config._replace(**changes)
+
+
+def parse_sets(sets: Sequence[str], configs: dict) -> tuple[dict, dict]:
+    """Split ``field=value`` strings into per-section config changes and env overrides.
+
+    A field may be written ``field`` (looked up in every config section; must be unique),
+    ``section.field`` (e.g. ``train.batch_size``), or ``env.name`` (an env override passed
+    to ``envs_jax.make``, e.g. ``env.max_steps=200``).
+
+    Returns:
+        ``(changes, env_overrides)`` with ``changes[section][field] = value``.
+
+    Raises:
+        ValueError: malformed item, unknown or ambiguous field (lists the fields), or a
+            value that does not parse as the field's type.
+    """
+    changes: dict[str, dict] = {name: {} for name in configs}
+    env_overrides: dict[str, Any] = {}
+    for item in sets:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected field=value")
+        key, text = (s.strip() for s in item.split("=", 1))
+        section, _, field = key.rpartition(".")
+        if section == "env":
+            env_overrides[field] = _coerce(None, text, f"--set {key}")
+            continue
+        owners = [
+            s for s in configs if (not section or s == section) and field in _fields(configs[s])
+        ]
+        if len(owners) != 1:
+            known = sorted(f"{s}.{f}" for s in configs for f in _fields(configs[s]))
+            what = "ambiguous" if owners else "unknown"
+            raise ValueError(
+                f"--set {key}: {what} config field; known fields: {', '.join(known)}, "
+                "env.<param> (env overrides)"
+            )
+        default = _fields(configs[owners[0]])[field]
+        changes[owners[0]][field] = _coerce(default, text, f"--set {key}")
+    return changes, env_overrides
+
+
+# ----------------------------------------------------------------------------- building
+
+
+def _trainer_factory(family: str):
+    """``make_train`` of ``lyajax.train.<family>`` (tests monkeypatch this)."""
+    return importlib.import_module(f"lyajax.train.{family}").make_train
+
+
+def _default_configs(mod: Any, env_name: str, family: str) -> dict:
+    """Config sections of an algorithm: ``{"agent": ...}`` plus ``"train"`` if separate."""
+    cfg = mod.default_config(env_name)
+    if isinstance(cfg, dict):
+        return dict(cfg)
+    if isinstance(cfg, tuple) and not hasattr(cfg, "_fields"):
+        return dict(zip(("agent", "train"), cfg))
+    return {"agent": cfg}
+
+
+def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None = None) -> Built:
+    """Validate the request and build the (uncompiled) trainer.
+
+    Args:
+        algo: an algorithm of ``lyajax.algos.names()``.
+        env_name: an env of ``envs_jax.names()``.
+        sets: ``field=value`` overrides (see :func:`parse_sets`).
+        steps: env steps per seed; replaces the config's step-budget field.
+
+    Raises:
+        ValueError: unknown algorithm/env/field or invalid value (before compiling).
+    """
+    import envs_jax
+    from lyajax import algos
+
+    mod = algos.module(algo)
+    if env_name not in envs_jax.names():
+        raise ValueError(f"unknown environment {env_name!r}; known: {', '.join(envs_jax.names())}")
+    family = mod.FAMILY
+    configs = _default_configs(mod, env_name, family)
+    changes, env_overrides = parse_sets(sets, configs)
+    if steps is not None:
+        owners = [s for s in configs for f in STEPS_FIELDS if f in _fields(configs[s])]
+        if not owners:
+            raise ValueError(f"{algo}: no step-budget field ({', '.join(STEPS_FIELDS)})")
+        field = next(f for f in STEPS_FIELDS if f in _fields(configs[owners[0]]))
+        changes[owners[0]][field] = int(steps)
+    configs = {s: _replace(c, changes[s]) for s, c in configs.items()}
+    env, env_params = envs_jax.make(env_name, **env_overrides)
+    agent_cfg = configs["agent"]
+    agent = mod.make(env.obs_size, env.action_size, agent_cfg)
+    make_train = _trainer_factory(family)
+    train_cfg = configs.get("train", agent_cfg)
+    trainer = make_train(env, env_params, agent, train_cfg)
+    spec = {"algo": algo, "env": env_name, "family": family, "sets": list(sets), "steps": steps}
+    return Built(trainer, configs, spec)
+
+
+def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
+    """What ``config.json`` holds: the rebuild spec, seeds, every config field, versions."""
+    tr = built.trainer
+    return {
+        **built.spec,
+        "seeds": list(seeds),
+        "num_evals": int(tr.num_evals),
+        "steps_per_eval": int(tr.steps_per_eval),
+        "chunk_evals": int(chunk_evals),
+        "config": {s: _jsonable(_fields(c)) for s, c in built.configs.items()},
+        "versions": runs.versions(),
+    }
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, tuple | list):
+        return [_jsonable(v) for v in x]
+    if x is None or isinstance(x, bool | int | float | str):
+        return x
+    if dataclasses.is_dataclass(x):
+        return _jsonable(_fields(x))
+    if hasattr(x, "_asdict"):
+        return _jsonable(x._asdict())
+    return str(x)
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+def _agent_state(carry: Any) -> Any:
+    """The agent part of a trainer carry (for ``params.npz``), else the whole carry."""
+    for name in ("agent", "agent_state"):
+        if hasattr(carry, name):
+            return getattr(carry, name)
+        if isinstance(carry, dict) and name in carry:
+            return carry[name]
+    return carry
+
+
+def train_run(
+    run_dir: str | Path,
+    trainer: Any,
+    seeds: Sequence[int],
+    *,
+    chunk_evals: int = 1,
+    resume: bool = False,
+    checkpoint_secs: float = 60.0,
+    max_chunks: int | None = None,
+    progress: bool = True,
+    desc: str = "",
+) -> dict:
+    """Drive ``trainer`` over ``seeds`` chunk by chunk, writing into ``run_dir``.
+
+    ``run_dir/config.json`` must already exist. One compile of ``vmap(run(., chunk_evals))``
+    serves every chunk. After each chunk: rows to ``metrics.csv`` (atomic rewrite), NaN
+    check, checkpoint if ``checkpoint_secs`` passed since the last one (always after the
+    last chunk and on Ctrl-C), progress update.
+
+    Args:
+        chunk_evals: evaluations per compiled call; must divide ``trainer.num_evals``.
+        resume: continue from ``run_dir/checkpoint.npz`` (rows after it are recomputed).
+        checkpoint_secs: minimum seconds between checkpoints (0: after every chunk).
+        max_chunks: stop after this many chunks (resume later); None: run to the end.
+
+    Returns:
+        Timing summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``.
+
+    Raises:
+        DivergedError: a metric became NaN/inf; rows up to that chunk are kept.
+        runs.CheckpointError: ``resume`` with a missing/corrupt/mismatched checkpoint.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    run_dir = Path(run_dir)
+    n_evals, spe = int(trainer.num_evals), int(trainer.steps_per_eval)
+    if chunk_evals < 1 or n_evals % chunk_evals:
+        raise ValueError(f"chunk_evals = {chunk_evals} must divide num_evals = {n_evals}")
+    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
+    template = jax.eval_shape(jax.vmap(trainer.init), keys)
+    t0 = time.perf_counter()
+    run = jax.jit(jax.vmap(lambda c: trainer.run(c, chunk_evals))).lower(template).compile()
+    compile_s = time.perf_counter() - t0
+    log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
+    if resume:
+        carry, meta = runs.load_checkpoint(run_dir / runs.CHECKPOINT, template)
+        done = int(meta["evals_done"])
+        log.load(done)
+    else:
+        carry, done = jax.jit(jax.vmap(trainer.init))(keys), 0
+    bar = runs_progress(n_evals * spe, len(seeds), done * spe, progress, desc)
+    bar.write(f"compiled {desc} chunk of {chunk_evals} eval(s) in {compile_s:.1f} s")
+    saved, last_save, chunks, t_run = done, time.perf_counter(), 0, time.perf_counter()
+    try:
+        while done < n_evals and (max_chunks is None or chunks < max_chunks):
+            new_carry, metrics = run(carry)
+            m = runs.flatten_metrics(metrics)
+            steps = [(done + j + 1) * spe for j in range(chunk_evals)]
+            log.append(m, steps)
+            log.flush()
+            bad = runs.first_nan(m, seeds, steps)
+            if bad is not None:
+                raise DivergedError(
+                    f"metric {bad[0]} became non-finite for seed {bad[1]} at env step {bad[2]}; "
+                    f"stopped: {run_dir / runs.METRICS} keeps every row so far, the last "
+                    f"checkpoint is at env step {saved * spe}"
+                )
+            carry, done, chunks = new_carry, done + chunk_evals, chunks + 1
+            now = time.perf_counter()
+            if done == n_evals or now - last_save >= checkpoint_secs:
+                runs.save_checkpoint(run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
+                saved, last_save = done, now
+            bar.update(done * spe, m)
+    except KeyboardInterrupt:
+        if done > saved:
+            runs.save_checkpoint(run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
+        bar.write(f"interrupted at env step {done * spe}; resume with --resume {run_dir}")
+        raise
+    finally:
+        bar.close()
+    run_s = time.perf_counter() - t_run
+    if done == n_evals:
+        runs.save_params(run_dir / runs.PARAMS, _agent_state(carry))
+    return {"compile_s": compile_s, "run_s": run_s, "evals_done": done, "finished": done == n_evals}
+
+
+def runs_progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):
+    from lyajax.progress import Progress
+
+    return Progress(total, num_seeds, initial=initial, enabled=enabled, desc=desc)
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """Print the environments and the algorithms with their family."""
+    import envs_jax
+    from lyajax import algos
+
+    print("environments:")
+    for name in envs_jax.names():
+        print(f"  {name}")
+    print("algorithms:")
+    for name in algos.names():
+        try:
+            family = algos.module(name).FAMILY
+        except ImportError:
+            family = "not available yet"
+        print(f"  {name:8s} {family}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``."""
+    from lyajax import plotting
+
+    if args.resume:
+        given = [f"--{k}" for k in ("algo", "env", "seeds", "steps", "out") if getattr(args, k)]
+        if given or args.set or args.force:
+            raise ValueError(
+                f"--resume takes its settings from config.json; drop {given or '--set/--force'}"
+            )
+        run_dir = Path(args.resume)
+        record = runs.read_config(run_dir)
+        built = build(record["algo"], record["env"], record["sets"], record["steps"])
+        fresh = config_record(built, record["seeds"], record["chunk_evals"])
+        if fresh["config"] != record["config"]:
+            raise runs.RunDirError(
+                f"{run_dir / runs.CONFIG}: the config rebuilt from its algo/env/--set differs "
+                "from the recorded one (defaults changed since the run started)"
+            )
+        seeds, chunk = record["seeds"], record["chunk_evals"]
+    else:
+        missing = [f"--{k}" for k in ("algo", "env", "out") if not getattr(args, k)]
+        if missing:
+            raise ValueError(f"lyajax train needs {', '.join(missing)} (or --resume RUN_DIR)")
+        seeds = runs.parse_seeds(args.seeds or "0")
+        runs.check_out_dir(args.out, force=args.force)  # fail before building anything
+        built = build(args.algo, args.env, args.set, args.steps)
+        chunk = _chunk_evals(args.chunk_evals, built.trainer.num_evals)
+        record = config_record(built, seeds, chunk)
+        run_dir = runs.prepare_run_dir(args.out, force=args.force)
+        runs.write_json(run_dir / runs.CONFIG, record)
+    desc = f"{record['algo']} {record['env']}"
+    summary = train_run(
+        run_dir,
+        built.trainer,
+        seeds,
+        chunk_evals=chunk,
+        resume=bool(args.resume),
+        checkpoint_secs=args.checkpoint_secs,
+        max_chunks=args.max_chunks,
+        progress=not args.no_progress,
+        desc=desc,
+    )
+    if summary["finished"]:
+        plotting.plot_run(run_dir)
+    steps = summary["evals_done"] * record["steps_per_eval"]
+    print(
+        f"{desc}: {len(seeds)} seed(s), {steps} env steps each, "
+        f"compile {summary['compile_s']:.1f} s, run {summary['run_s']:.1f} s -> {run_dir}"
+        + ("" if summary["finished"] else f" (stopped early; resume with --resume {run_dir})")
+    )
+    return 0
+
+
+def _chunk_evals(requested: int, num_evals: int) -> int:
+    """The largest divisor of ``num_evals`` not above ``requested`` (no ragged last chunk)."""
+    if requested < 1:
+        raise ValueError(f"--chunk-evals = {requested} must be >= 1")
+    return max(d for d in range(1, min(requested, num_evals) + 1) if num_evals % d == 0)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """``lyajax plot RUN_DIR...``: overlay runs with ±1 sd bands."""
+    from lyajax import plotting
+
+    out = args.out or Path(args.run_dirs[0]) / f"{args.metric.replace('/', '_')}.png"
+    path = plotting.plot_runs(args.run_dirs, out, metric=args.metric, labels=args.labels)
+    print(f"wrote {path}")
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``lyajax``."""
+    p = argparse.ArgumentParser(prog="lyajax", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list environments and algorithms").set_defaults(fn=cmd_list)
+
+    t = sub.add_parser("train", help="train one algorithm on one env over several seeds")
+    t.add_argument("--algo", help="algorithm (see `lyajax list`)")
+    t.add_argument("--env", help="environment (see `lyajax list`)")
+    t.add_argument("--seeds", help="seeds, e.g. 0-9 or 0,3,5 (default 0)")
+    t.add_argument("--steps", type=int, help="env steps per seed (default: the thesis budget)")
+    t.add_argument("--out", help="run directory to create")
+    t.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="config override, repeatable (e.g. --set alpha3=0.2, env.max_steps=100)",
+    )
+    t.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run")
+    t.add_argument("--force", action="store_true", help="overwrite the run files in --out")
+    t.add_argument(
+        "--chunk-evals", type=int, default=1, help="evaluations per compiled call (default 1)"
+    )
+    t.add_argument(
+        "--checkpoint-secs",
+        type=float,
+        default=60.0,
+        help="min seconds between checkpoints; 0 = after every chunk (default 60)",
+    )
+    t.add_argument("--max-chunks", type=int, help="stop after this many chunks (resume later)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(fn=cmd_train)
+
+    pl = sub.add_parser("plot", help="overlay learning curves of run directories")
+    pl.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    pl.add_argument("--metric", default="eval/cost", help="metrics.csv column (default eval/cost)")
+    pl.add_argument("--labels", nargs="+", help="legend entries (default: algorithm names)")
+    pl.add_argument("--out", help="image file (default RUN_DIR/<metric>.png)")
+    pl.set_defaults(fn=cmd_plot)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``lyajax``; returns the exit status (2: bad input, 1: run failed)."""
+    args = make_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except (ValueError, FileExistsError) as e:
+        print(f"lyajax {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except DivergedError as e:
+        print(f"lyajax {args.command}: error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

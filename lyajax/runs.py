@@ -1,0 +1,354 @@
+"""Run directories: ``config.json``, ``metrics.csv``, checkpoints and final parameters.
+
+A run directory written by ``lyajax train`` holds (DESIGN.md §1, issue 3 §5):
+
+- ``config.json``   algorithm, env, seeds, every config field, versions (written first);
+- ``metrics.csv``   one row per seed x evaluation: ``seed``, ``env_steps``, then metric names;
+- ``checkpoint.npz`` the whole vmapped trainer carry after the last saved chunk;
+- ``params.npz``    final agent parameters, one array per pytree path;
+- ``curves.png``    learning curves (see :mod:`lyajax.plotting`).
+
+Every file is written atomically (a temporary file in the same directory, then
+``os.replace``), so a crash at any moment leaves either the previous or the new version,
+never a torn file. An existing non-empty directory is never overwritten unless the caller
+asks for it (``--force``) or continues it (``--resume``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+import zipfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+CONFIG = "config.json"
+METRICS = "metrics.csv"
+CHECKPOINT = "checkpoint.npz"
+PARAMS = "params.npz"
+CURVES = "curves.png"
+RUN_FILES = (CONFIG, METRICS, CHECKPOINT, PARAMS, CURVES)
+_META = "__meta__"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, unreadable or does not match the run."""
+
+
+class RunDirError(ValueError):
+    """A run directory is missing, would be overwritten, or holds unreadable files."""
+
+
+# ----------------------------------------------------------------------------- seeds
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """Parse a seed spec: ``"0-9"`` (inclusive range), ``"0,3,5"``, or a mix ``"0-2,7"``.
+
+    Raises:
+        ValueError: malformed spec, negative or duplicate seeds (message names the spec).
+    """
+    seeds: list[int] = []
+    for part in str(spec).split(","):
+        part = part.strip()
+        try:
+            if "-" in part[1:]:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.extend(range(lo, hi + 1))
+            else:
+                seeds.append(int(part))
+        except ValueError:
+            raise ValueError(
+                f"--seeds = {spec!r}: expected integers >= 0 like '0-9', '0,3,5' or '0-2,7'"
+            ) from None
+    if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds = {spec!r}: seeds must be distinct integers >= 0")
+    return seeds
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def atomic_write(path: str | Path, write: Callable[[io.BufferedWriter], None]) -> None:
+    """Write ``path`` via ``write(fileobj)`` into a temp file, fsync, then ``os.replace``."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    """Atomically write ``obj`` as indented JSON."""
+    text = json.dumps(obj, indent=2, sort_keys=False) + "\n"
+    atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def check_out_dir(path: str | Path, *, force: bool = False) -> None:
+    """Raise ``RunDirError`` if ``path`` is a file, or a non-empty directory without ``force``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise RunDirError(f"--out {path} exists and is not a directory")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        raise RunDirError(
+            f"--out {path} exists and is not empty; continue it with "
+            f"'lyajax train --resume {path}' or overwrite it with --force"
+        )
+
+
+def prepare_run_dir(path: str | Path, *, force: bool = False) -> Path:
+    """Create ``path`` for a new run, refusing to overwrite an existing non-empty one.
+
+    Args:
+        path: the ``--out`` directory.
+        force: remove the run files of a previous run there (only the files listed in
+            ``RUN_FILES``; anything else in the directory is left alone).
+
+    Raises:
+        RunDirError: ``path`` is a file, or a non-empty directory and ``force`` is false.
+    """
+    path = Path(path)
+    check_out_dir(path, force=force)
+    if path.is_dir():
+        for name in RUN_FILES:
+            (path / name).unlink(missing_ok=True)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def read_config(run_dir: str | Path) -> dict:
+    """Load ``RUN_DIR/config.json`` (``RunDirError`` naming the file if missing or corrupt)."""
+    file = Path(run_dir) / CONFIG
+    if not file.is_file():
+        raise RunDirError(f"{file} not found: {run_dir} is not a lyajax run directory")
+    try:
+        return json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise RunDirError(f"{file} is not valid JSON ({e})") from None
+
+
+def versions() -> dict[str, str]:
+    """Versions and device recorded in ``config.json``."""
+    import lyajax
+
+    dev = jax.devices()[0]
+    return {
+        "lyajax": lyajax.__version__,
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+        "matmul_precision": str(jax.config.jax_default_matmul_precision),
+    }
+
+
+# ----------------------------------------------------------------------------- metrics
+
+
+def flatten_metrics(metrics: Any) -> dict[str, np.ndarray]:
+    """Host copies of a (possibly nested) metrics dict, keys joined with ``/``."""
+    out: dict[str, np.ndarray] = {}
+    for path, leaf in jax.tree_util.tree_flatten_with_path(metrics)[0]:
+        name = "/".join(str(getattr(p, "key", getattr(p, "name", p))) for p in path)
+        out[name] = np.asarray(leaf)
+    return out
+
+
+class MetricsLog:
+    """The rows of ``metrics.csv``, kept in memory and rewritten atomically after each chunk.
+
+    Columns: ``seed``, ``env_steps``, then the metric names (``eval/*`` first, then the
+    rest, each group sorted). Rows are ordered by evaluation, then seed.
+    """
+
+    def __init__(self, path: str | Path, seeds: Sequence[int]):
+        self.path = Path(path)
+        self.seeds = list(seeds)
+        self.names: list[str] | None = None
+        self.rows: list[list] = []
+
+    @property
+    def num_evals(self) -> int:
+        """Evaluations recorded so far (rows / seeds)."""
+        return len(self.rows) // len(self.seeds)
+
+    def append(self, metrics: dict[str, np.ndarray], env_steps: Sequence[int]) -> None:
+        """Add one chunk: ``metrics[name]`` is ``[num_seeds, C]``, ``env_steps`` has ``C``."""
+        if self.names is None:
+            evals = sorted(n for n in metrics if n.startswith("eval/"))
+            self.names = evals + sorted(n for n in metrics if not n.startswith("eval/"))
+        if set(metrics) != set(self.names):
+            raise ValueError(f"metric names changed: {sorted(metrics)} vs {self.names}")
+        for name, value in metrics.items():
+            if value.shape != (len(self.seeds), len(env_steps)):
+                raise ValueError(
+                    f"metric {name!r} has shape {value.shape}; expected "
+                    f"[num_seeds={len(self.seeds)}, chunk={len(env_steps)}] (scalars per eval)"
+                )
+        for j, steps in enumerate(env_steps):
+            for i, seed in enumerate(self.seeds):
+                values = [_f9(metrics[n][i, j]) for n in self.names]
+                self.rows.append([seed, int(steps)] + values)
+
+    def flush(self) -> None:
+        """Atomically rewrite the CSV with all rows."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["seed", "env_steps"] + list(self.names or []))
+        for row in self.rows:
+            w.writerow(row[:2] + [format(v, ".9g") for v in row[2:]])
+        atomic_write(self.path, lambda f: f.write(buf.getvalue().encode()))
+
+    def load(self, num_evals: int) -> None:
+        """Read the CSV back, keeping only the first ``num_evals`` evaluations (resume)."""
+        table = read_metrics(self.path)
+        self.names = [n for n in table if n not in ("seed", "env_steps")]
+        n = num_evals * len(self.seeds)
+        if len(table["seed"]) < n:
+            raise RunDirError(
+                f"{self.path} holds {len(table['seed'])} rows; the checkpoint needs {n}"
+            )
+        cols = [table["seed"].astype(int), table["env_steps"].astype(int)]
+        cols += [table[k] for k in self.names]
+        self.rows = [
+            [int(c[r]) if k < 2 else float(c[r]) for k, c in enumerate(cols)] for r in range(n)
+        ]
+
+
+def _f9(x: Any) -> float:
+    """A float rounded to 9 significant digits: exact for float32, as written to the CSV."""
+    return float(format(float(x), ".9g"))
+
+
+def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a ``metrics.csv`` into ``{column: [rows] float64 array}``.
+
+    Raises:
+        RunDirError: missing file, no ``seed``/``env_steps`` columns, or a malformed row
+            (the message names the file and the line).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RunDirError(f"{path} not found")
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if not header or header[:2] != ["seed", "env_steps"]:
+            raise RunDirError(f"{path}: expected a header starting with 'seed,env_steps'")
+        data = []
+        for lineno, row in enumerate(reader, start=2):
+            try:
+                if len(row) != len(header):
+                    raise ValueError
+                data.append([float(v) for v in row])
+            except ValueError:
+                raise RunDirError(f"{path}, line {lineno}: malformed row {row!r}") from None
+    arr = np.asarray(data, dtype=np.float64).reshape(len(data), len(header))
+    return {name: arr[:, k] for k, name in enumerate(header)}
+
+
+def first_nan(metrics: dict[str, np.ndarray], seeds: Sequence[int], env_steps: Sequence[int]):
+    """``(metric, seed, env_steps)`` of the first non-finite value in a chunk, else None."""
+    for j, steps in enumerate(env_steps):
+        for i, seed in enumerate(seeds):
+            for name in sorted(metrics):
+                v = metrics[name][i, j]
+                if isinstance(v, float | np.floating) and not math.isfinite(float(v)):
+                    return name, seed, int(steps)
+    return None
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def _is_key(x: Any) -> bool:
+    return jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _leaf_sig(x: Any) -> str:
+    return f"{x.dtype}{list(x.shape)}"
+
+
+def save_checkpoint(path: str | Path, carry: Any, meta: dict) -> None:
+    """Atomically save a pytree carry (PRNG keys as raw key data) plus JSON ``meta``.
+
+    The tree structure and each leaf's dtype/shape are stored so that
+    :func:`load_checkpoint` can refuse a checkpoint of a different program.
+    """
+    leaves, treedef = jax.tree.flatten(carry)
+    arrays = {}
+    for k, x in enumerate(leaves):
+        arrays[f"leaf_{k}"] = np.asarray(jax.random.key_data(x) if _is_key(x) else x)
+    full_meta = dict(meta)
+    full_meta["treedef"] = str(treedef)
+    full_meta["leaves"] = [_leaf_sig(x) for x in leaves]
+    full_meta["key_impls"] = {
+        k: str(jax.random.key_impl(x)) for k, x in enumerate(leaves) if _is_key(x)
+    }
+    arrays[_META] = np.frombuffer(json.dumps(full_meta).encode(), dtype=np.uint8)
+    atomic_write(path, lambda f: np.savez(f, **arrays))
+
+
+def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
+    """Load a carry saved by :func:`save_checkpoint`, checked against ``template``.
+
+    Args:
+        path: the checkpoint file.
+        template: a pytree with the expected structure (e.g. ``jax.eval_shape`` of init).
+
+    Returns:
+        ``(carry, meta)``: the carry as device arrays (keys re-wrapped), and the metadata.
+
+    Raises:
+        CheckpointError: missing, unreadable/corrupt, or of a different structure; the
+            message names the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} not found; the run cannot be resumed")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(bytes(z[_META]).decode())
+            arrays = [z[f"leaf_{k}"] for k in range(len(meta["leaves"]))]
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
+        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({e})") from None
+    leaves, treedef = jax.tree.flatten(template)
+    expected = [_leaf_sig(x) for x in leaves]
+    if meta.get("treedef") != str(treedef) or meta.get("leaves") != expected:
+        raise CheckpointError(
+            f"checkpoint {path} does not match this run's trainer state "
+            "(different algorithm, config, seeds or lyajax version)"
+        )
+    out = []
+    for k, (t, a) in enumerate(zip(leaves, arrays)):
+        if _is_key(t):
+            out.append(jax.random.wrap_key_data(a, impl=meta["key_impls"][str(k)]))
+        else:
+            out.append(jax.numpy.asarray(a, dtype=t.dtype))
+    return jax.tree.unflatten(treedef, out), meta
+
+
+def save_params(path: str | Path, tree: Any) -> None:
+    """Atomically save a params pytree as ``.npz``, one array per ``jax.tree_util.keystr`` path."""
+    arrays = {}
+    for p, x in jax.tree_util.tree_flatten_with_path(tree)[0]:
+        name = jax.tree_util.keystr(p) or "value"
+        arrays[name] = np.asarray(jax.random.key_data(x) if _is_key(x) else x)
+    atomic_write(path, lambda f: np.savez(f, **arrays))

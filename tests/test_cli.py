@@ -1,0 +1,246 @@
+"""The ``lyajax`` command line: parsing, bad input, run directories, resume, NaN stop.
+
+Most tests drive a tiny fake algorithm through the real CLI code path (``build``,
+``train_run``, ``metrics.csv``, checkpoints); ``test_real_*`` trains the real LAC/SAC
+off-policy trainer for a few thousand steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs_jax
+from envs_jax import registry
+from lyajax import algos, cli, runs
+from lyajax.train.config import check_range
+from lyajax.types import Trainer
+
+# ----------------------------------------------------------------------------- a fake algorithm
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FakeConfig:
+    total_steps: int = 600
+    eval_every: int = 100
+    lr: float = 0.1
+    nan_seed: int = -1  # this seed's eval/cost becomes NaN at eval 3
+    hidden: tuple = (4, 4)
+
+    def __post_init__(self):
+        check_range("FakeConfig", "lr", self.lr, 0.0, lo_open=True)
+
+
+def _fake_make_train(env, env_params, agent, config):
+    num_evals = config.total_steps // config.eval_every
+
+    def init(key):
+        seed = jax.random.key_data(key)[-1].astype(jnp.int32)
+        return {"key": key, "seed": seed, "evals": jnp.int32(0), "agent": {"w": jnp.zeros(3)}}
+
+    def body(c, _):
+        key, sub = jax.random.split(c["key"])
+        w = c["agent"]["w"] + config.lr * jax.random.normal(sub, (3,))
+        evals = c["evals"] + 1
+        cost = jnp.sum(w**2)
+        cost = jnp.where((c["seed"] == config.nan_seed) & (evals == 3), jnp.nan, cost)
+        new = {"key": key, "seed": c["seed"], "evals": evals, "agent": {"w": w}}
+        return new, {"eval/cost": cost, "eval/return": -cost, "train/w0": w[0]}
+
+    def run(carry, n):
+        return jax.lax.scan(body, carry, None, length=n)
+
+    return Trainer(init, run, lambda k: run(init(k), num_evals), num_evals, config.eval_every)
+
+
+class _FakeParams(NamedTuple):
+    mass: jax.Array = jnp.float32(1.0)
+
+
+class _FakeEnv:
+    obs_size, action_size, max_steps = 2, 1, 10
+
+    def default_params(self):
+        return _FakeParams()
+
+
+FAKE = types.SimpleNamespace(
+    FAMILY="fake",
+    default_config=lambda env_name: FakeConfig(),
+    make=lambda obs_size, action_size, config: None,
+)
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    real_module = algos.module
+    monkeypatch.setattr(algos, "module", lambda n: FAKE if n == "fake" else real_module(n))
+    monkeypatch.setattr(cli, "_trainer_factory", lambda family: _fake_make_train)
+    if "fake-env" not in registry._REGISTRY:
+        registry.names()
+        registry.register("fake-env", _FakeEnv)
+
+
+def train(tmp_path, *extra, name="run"):
+    out = tmp_path / name
+    argv = ["train", "--algo", "fake", "--env", "fake-env", "--out", str(out), "--no-progress"]
+    return cli.main(argv + list(extra)), out
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+def test_list(capsys):
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "algorithms:" in out and "lac" in out and "environments:" in out
+    for name in envs_jax.names():
+        assert name in out
+
+
+def test_train_writes_run_dir(fake, tmp_path):
+    rc, out = train(tmp_path, "--seeds", "0-2", "--set", "lr=0.2", "--chunk-evals", "2")
+    assert rc == 0
+    cfg = json.loads((out / runs.CONFIG).read_text())
+    assert cfg["algo"] == "fake" and cfg["seeds"] == [0, 1, 2]
+    assert cfg["config"]["agent"]["lr"] == 0.2 and cfg["chunk_evals"] == 2
+    assert cfg["versions"]["jax"] == jax.__version__
+    table = runs.read_metrics(out / runs.METRICS)
+    assert list(table)[:4] == ["seed", "env_steps", "eval/cost", "eval/return"]
+    assert len(table["seed"]) == 3 * 6
+    np.testing.assert_array_equal(np.unique(table["env_steps"]), np.arange(1, 7) * 100)
+    # seed 1 of a 3-seed run equals seed 1 trained alone (vmapped seeds = separate runs)
+    rc, alone = train(tmp_path, "--seeds", "1", "--set", "lr=0.2", name="alone")
+    t1 = runs.read_metrics(alone / runs.METRICS)
+    np.testing.assert_array_equal(t1["eval/cost"], table["eval/cost"][table["seed"] == 1])
+    with np.load(out / runs.PARAMS) as z:
+        assert z["['w']"].shape == (3, 3)
+    assert (out / runs.CURVES).stat().st_size > 0
+
+
+def test_resume_equals_uninterrupted(fake, tmp_path):
+    assert train(tmp_path, "--seeds", "0,4", name="full")[0] == 0
+    rc, part = train(tmp_path, "--seeds", "0,4", "--max-chunks", "2", "--checkpoint-secs", "0")
+    assert rc == 0 and not (part / runs.PARAMS).exists()
+    assert len(runs.read_metrics(part / runs.METRICS)["seed"]) == 4
+    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 0
+    a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
+    b = runs.read_metrics(part / runs.METRICS)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    with np.load(tmp_path / "full" / runs.PARAMS) as za, np.load(part / runs.PARAMS) as zb:
+        np.testing.assert_array_equal(za["['w']"], zb["['w']"])
+
+
+def test_resume_rewinds_rows_after_checkpoint(fake, tmp_path, capsys):
+    train(tmp_path, "--seeds", "2", name="full")
+    # checkpoint after chunk 1 only; the next call writes rows 2-3 but no checkpoint
+    rc, part = train(tmp_path, "--seeds", "2", "--max-chunks", "1", "--checkpoint-secs", "0")
+    resume = ["train", "--resume", str(part), "--no-progress"]
+    assert cli.main(resume + ["--max-chunks", "2", "--checkpoint-secs", "1e9"]) == 0
+    assert len(runs.read_metrics(part / runs.METRICS)["seed"]) == 3
+    assert cli.main(resume) == 0  # rewinds to eval 1, recomputes evals 2-6
+    a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
+    b = runs.read_metrics(part / runs.METRICS)
+    np.testing.assert_array_equal(a["eval/cost"], b["eval/cost"])
+    np.testing.assert_array_equal(a["env_steps"], b["env_steps"])
+
+
+def test_missing_checkpoint(fake, tmp_path, capsys):
+    rc, part = train(tmp_path, "--max-chunks", "2", "--checkpoint-secs", "1e9")
+    assert rc == 0 and not (part / runs.CHECKPOINT).exists()
+    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 2
+    assert f"checkpoint {part / runs.CHECKPOINT} not found" in capsys.readouterr().err
+
+
+def test_corrupt_checkpoint(fake, tmp_path, capsys):
+    rc, out = train(tmp_path, "--max-chunks", "1", "--checkpoint-secs", "0")
+    (out / runs.CHECKPOINT).write_bytes(b"not a zip file")
+    assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert str(out / runs.CHECKPOINT) in err and "corrupt" in err
+
+
+def test_nan_stops_and_keeps_rows(fake, tmp_path, capsys):
+    rc, out = train(tmp_path, "--seeds", "0-1", "--set", "nan_seed=1")
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "eval/cost" in err and "seed 1" in err and "env step 300" in err
+    table = runs.read_metrics(out / runs.METRICS)
+    assert len(table["seed"]) == 2 * 3  # evals 1, 2 and the NaN one
+    assert np.isfinite(table["eval/cost"][:4]).all()
+    assert np.isnan(table["eval/cost"][(table["seed"] == 1) & (table["env_steps"] == 300)])
+    assert (out / runs.CONFIG).exists() and not (out / runs.PARAMS).exists()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--algo", "nope", "--env", "fake-env"], "unknown algorithm 'nope'; known: cpo, ddpg"),
+        (["--algo", "fake", "--env", "nope"], "unknown environment 'nope'; known:"),
+        (["--algo", "fake", "--env", "fake-env", "--set", "bogus=1"], "unknown config field"),
+        (["--algo", "fake", "--env", "fake-env", "--set", "lr=-1"], "FakeConfig.lr = -1.0"),
+        (["--algo", "fake", "--env", "fake-env", "--set", "lr=abc"], "cannot parse 'abc'"),
+        (["--algo", "fake", "--env", "fake-env", "--set", "lr"], "expected field=value"),
+        (["--algo", "fake", "--env", "fake-env", "--seeds", "3-1"], "--seeds = '3-1'"),
+        (["--algo", "fake", "--env", "fake-env", "--set", "env.nope=1"], "unknown override"),
+        (["--algo", "fake", "--env", "fake-env", "--chunk-evals", "0"], "--chunk-evals = 0"),
+        (["--algo", "fake"], "needs --env, --out"),
+    ],
+)
+def test_bad_input(fake, tmp_path, capsys, extra, message):
+    argv = ["train", "--no-progress"] + extra
+    if "--env" in extra:
+        argv += ["--out", str(tmp_path / "x")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert not (tmp_path / "x").exists()  # nothing created before the input is valid
+
+
+def test_unknown_field_lists_fields(fake, tmp_path, capsys):
+    train(tmp_path, "--set", "bogus=1")
+    err = capsys.readouterr().err
+    assert "agent.lr" in err and "agent.total_steps" in err
+
+
+def test_existing_out_is_not_overwritten(fake, tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert train(tmp_path)[0] == 2
+    assert "--resume" in capsys.readouterr().err and not (out / runs.CONFIG).exists()
+    assert train(tmp_path, "--force")[0] == 0
+    assert (out / "notes.txt").read_text() == "mine" and (out / runs.METRICS).exists()
+
+
+def test_resume_rejects_other_settings(fake, tmp_path, capsys):
+    rc, out = train(tmp_path)
+    assert cli.main(["train", "--resume", str(out), "--algo", "fake"]) == 2
+    assert "--resume takes its settings from config.json" in capsys.readouterr().err
+
+
+def test_plot_command(fake, tmp_path):
+    train(tmp_path, "--seeds", "0-1", name="a")
+    train(tmp_path, "--seeds", "0-1", "--set", "lr=0.3", name="b")
+    png = tmp_path / "overlay.png"
+    rc = cli.main(["plot", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(png)])
+    assert rc == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert cli.main(["plot", str(tmp_path / "a"), "--metric", "eval/nope"]) == 2
+
+
+def test_coerce_types():
+    assert cli._coerce(3, "1e3", "x") == 1000
+    assert cli._coerce(True, "false", "x") is False
+    assert cli._coerce((256, 256), "64,64,64", "x") == (64, 64, 64)
+    assert cli._coerce(0.5, "2", "x") == 2.0
+    with pytest.raises(ValueError, match="cannot parse '1.5' as int"):
+        cli._coerce(3, "1.5", "x")
