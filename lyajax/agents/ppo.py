@@ -8,7 +8,8 @@ Table 5-1); reference notes §1.6 lists what PPO2 does. Defaults and sources:
 - 10 epochs x 32 minibatches, clip 0.2, gamma 0.99, GAE lambda 0.95, lr 3e-4, entropy 0 -
   Table 5-1 (Point-Circle column); linear lr decay ``lr (1 - progress)``, Adam eps 1e-5,
   global-norm clip 0.5, per-minibatch advantage normalisation, clipped value loss with
-  coefficient 0.5, running observation normalisation - baselines PPO2 (notes §1.6);
+  coefficient 0.5, running observation normalisation - baselines PPO2 (notes §1.6)
+  (the linear decay itself is the trainer's ``lr_scale``, ``OnPolicyConfig.lr_decay``);
 - the value target bootstraps through time-limit truncations from the true next
   observation (baselines treats them as terminals: a known bug, not reproduced).
 
@@ -34,7 +35,6 @@ from lyajax.distributions import gaussian_entropy, gaussian_log_prob
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
 from lyajax.train.config import check_choice, check_positive_int, check_range
-from lyajax.train.on_policy import PROGRESS
 from lyajax.types import Agent
 
 FAMILY = "on_policy"
@@ -62,7 +62,6 @@ class Config:
     num_epochs: int = 10  # SGD epochs per rollout (baselines noptepochs)
     num_minibatches: int = 32  # minibatches per epoch; must divide T*N (Table 5-1)
     learning_rate: float = 3e-4  # Adam step size (Table 5-1)
-    lr_decay: bool = True  # linear decay to 0 over the run (baselines)
     clip_eps: float = 0.2  # clip range delta of eq. (4-11), in (0, 1) (baselines)
     gamma: float = 0.99  # discount (Table 5-1)
     gae_lambda: float = 0.95  # GAE parameter (Table 5-1)
@@ -167,7 +166,7 @@ def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -
     tx = optim.adam(eps=config.adam_eps, max_grad_norm=config.max_grad_norm or None)
     act_name = config.activation
 
-    def init(key):
+    def init(key, hparams=None):
         k_pi, k_v, k_x = jax.random.split(key, 3)
         params = {
             "policy": common.policy_init(
@@ -180,7 +179,7 @@ def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -
             params=params,
             opt_state=tx.init(params),
             obs_stats=common.stats_init(obs_size),
-            hparams=config.hparams(),
+            hparams=config.hparams() if hparams is None else hparams,
             duals={k: jnp.float32(v) for k, v in hooks.init_duals().items()},
             num_updates=jnp.zeros((), jnp.int32),
         )
@@ -238,15 +237,11 @@ def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -
         }
         return loss, metrics
 
-    def update(key, state, rollout):
+    def update(key, state, rollout, lr_scale=1.0):
         batch_size = _check_batch(config, rollout)
         hp = state.hparams
-        progress = rollout.extras[PROGRESS]
-        rollout = rollout._replace(
-            extras={k: v for k, v in rollout.extras.items() if k != PROGRESS}
-        )
         batch = prepare(state, rollout)
-        lr = hp.learning_rate * (1.0 - progress) if config.lr_decay else hp.learning_rate
+        lr = hp.learning_rate * lr_scale
         params, opt_state, metrics = common.minibatch_sgd(
             key,
             state.params,

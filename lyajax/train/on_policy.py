@@ -7,24 +7,29 @@ trust-region step, multiplier and alpha3 updates), so algorithms differ only in 
 
 Conventions agents rely on:
 
-- ``agent.act(key, state, obs, deterministic)`` returns ``(action, extras)``; every extra
-  is stored ``[T, N, ...]`` in ``Rollout.extras`` (PPO family: ``log_prob``, ``mean``,
-  ``log_std``). The trainer adds one reserved key, ``extras["progress"]`` (:data:`PROGRESS`),
-  a ``[]`` float32 = fraction of the run's iterations completed before this update (for the
-  baselines linear learning-rate decay); agents drop it before flattening ``[T, N]`` leaves.
+- ``agent.init(key, hparams=None)`` stores the ``Hparams`` in the agent state
+  (``state.hparams``; ``None`` means ``config.hparams()``), as in the off-policy loop, so
+  ``jax.vmap(trainer.train)(keys, hparams)`` sweeps them.
+- ``agent.act(key, state, obs, deterministic=False)`` returns ``(action, extras)``; every
+  extra is stored ``[T, N, ...]`` in ``Rollout.extras`` (PPO family: ``log_prob``, ``mean``,
+  ``log_std``).
+- ``agent.update(key, state, rollout, lr_scale) -> (state, metrics)``: ``lr_scale`` is a
+  ``[]`` float32 factor in [0, 1] that the agent multiplies into its learning rates, the
+  baselines linear decay ``1 - iteration / num_iterations`` (notes §1.6) when
+  ``OnPolicyConfig.lr_decay``, else 1 (same argument as the off-policy ``update``).
 - ``Rollout.episode_safety_cost`` is the mean undiscounted safety cost of the episodes that
   ended in this rollout (running per-env sums are kept in the carry), the signal of the
   adaptive alpha3 of thesis eq. (4-13); ``Rollout.episodes_ended`` counts them.
-- Agent states are NamedTuples with an ``hparams`` field; ``init(key, hparams)`` swaps the
-  given ``Hparams`` in, so ``jax.vmap(trainer.train)(keys, hparams)`` sweeps them.
 
 Public shape mirrors the off-policy trainer: ``make_train(env, env_params, agent, config,
 hparams=None) -> Trainer`` with ``init``, ``run(carry, num_chunks)`` (``num_chunks``
 static), ``train``, ``num_evals``, ``steps_per_eval``; each chunk ends with one evaluation.
 Metrics per chunk: ``eval/return``, ``eval/cost``, ``eval/safety_cost``,
 ``eval/violation_rate``, ``eval/length`` (``lyajax.rollout.evaluate``), the agent's
-``train/...`` means over the chunk's iterations, ``train/episode_return``,
-``train/episode_safety_cost``, ``train/episodes`` and ``env_steps``.
+``train/...`` means over the chunk's iterations, ``train/lr_scale``,
+``train/step_reward``, ``train/step_cost``, ``train/step_safety_cost`` (per-step means),
+``train/episode_return``, ``train/episode_safety_cost``, ``train/episodes`` (over the
+episodes that ended in the chunk) and ``env_steps`` (names of ``lyajax.train.metrics``).
 """
 
 from __future__ import annotations
@@ -36,10 +41,9 @@ import jax
 import jax.numpy as jnp
 
 from lyajax.rollout import env_step, evaluate
+from lyajax.train import metrics as M
 from lyajax.train.config import check_positive_int
 from lyajax.types import Agent, Rollout, Trainer
-
-PROGRESS = "progress"
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -56,6 +60,7 @@ class OnPolicyConfig:
     eval_every: int = 20_480  # env steps between evaluations (rounded to whole iterations)
     eval_episodes: int = 10  # deterministic evaluation episodes (on separate env states)
     eval_max_steps: int = 0  # evaluation horizon; 0 = the env's max_steps
+    lr_decay: bool = True  # linear learning-rate decay to 0 over the run (baselines PPO2)
 
     def __post_init__(self):
         owner = "OnPolicyConfig"
@@ -130,12 +135,9 @@ def make_train(
     eval_steps = config.eval_max_steps or int(env.max_steps)
     num_iters = config.num_iterations
 
-    def init(key, hparams_override=None):
+    def init(key, hp=None):
         k_agent, k_env, k_loop = jax.random.split(key, 3)
-        agent_state = agent.init(k_agent)
-        hp = hparams if hparams_override is None else hparams_override
-        if hp is not None:
-            agent_state = agent_state._replace(hparams=hp)
+        agent_state = agent.init(k_agent, hparams if hp is None else hp)
         env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), env_params)
         zeros = jnp.zeros((n,), jnp.float32)
         return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, jnp.zeros((), jnp.int32))
@@ -168,8 +170,6 @@ def make_train(
             one_step, init_c, jax.random.split(key, t_len)
         )
         count = ended[2]
-        extras = dict(extras)
-        extras[PROGRESS] = carry.iteration.astype(jnp.float32) / num_iters
         rollout = Rollout(
             transitions=trs,
             extras=extras,
@@ -184,16 +184,25 @@ def make_train(
 
     def iteration(carry: OnPolicyCarry, _=None):
         key, k_roll, k_upd = jax.random.split(carry.key, 3)
+        lr_scale = jnp.float32(1.0)
+        if config.lr_decay:
+            lr_scale = 1.0 - carry.iteration.astype(jnp.float32) / num_iters
         carry, rollout, ended = collect(carry._replace(key=key), k_roll)
-        agent_state, metrics = agent.update(k_upd, carry.agent_state, rollout)
+        agent_state, metrics = agent.update(k_upd, carry.agent_state, rollout, lr_scale)
         carry = carry._replace(agent_state=agent_state, iteration=carry.iteration + 1)
+        tr = rollout.transitions
+        metrics = dict(metrics)
+        metrics[M.LEARNING_RATE_SCALE] = lr_scale
+        metrics[M.STEP_REWARD] = tr.reward.mean()
+        metrics[M.STEP_COST] = tr.cost.mean()
+        metrics[M.STEP_SAFETY_COST] = tr.safety_cost.mean()
         return carry, (metrics, ended)
 
     def chunk(carry: OnPolicyCarry, _=None):
         carry, (metrics, ended) = jax.lax.scan(
             iteration, carry, None, length=config.iterations_per_eval
         )
-        metrics = jax.tree.map(jnp.mean, metrics)
+        metrics = M.mean(metrics)
         ended = jnp.sum(ended, axis=0)
         metrics["train/episode_return"] = ended[0] / jnp.maximum(ended[2], 1.0)
         metrics["train/episode_safety_cost"] = ended[1] / jnp.maximum(ended[2], 1.0)
@@ -202,14 +211,14 @@ def make_train(
         state = carry.agent_state
         policy = lambda k, obs: agent.act(k, state, obs, deterministic=True)[0]
         metrics.update(evaluate(env, env_params, policy, k_eval, config.eval_episodes, eval_steps))
-        metrics["env_steps"] = carry.iteration * jnp.int32(config.steps_per_iteration)
+        metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(config.steps_per_iteration)
         return carry._replace(key=key), metrics
 
     def run(carry: OnPolicyCarry, num_chunks: int):
         return jax.lax.scan(chunk, carry, None, length=int(num_chunks))
 
-    def train(key, hparams_override=None):
-        return run(init(key, hparams_override), config.num_evals)
+    def train(key, hp=None):
+        return run(init(key, hp), config.num_evals)
 
     jax.eval_shape(lambda k: iteration(init(k)), jax.random.key(0))
     return Trainer(
