@@ -257,3 +257,25 @@ def test_parity_with_gymnasium_along_a_trajectory(envs):
         assert bool(st.terminated) == terminated
         steps += 1
     assert steps == 250
+
+
+def test_impulse_wrapper_pushes_once_away_from_origin():
+    """ImpulseDisturbance (notes §3 protocol) drives our disturbance field for one step."""
+    from envs_jax.wrappers import ImpulseDisturbance
+
+    env, params = envs_jax.make("cartpole-cost", force_noise=0.0)
+    assert float(params.force_noise) == 0.0
+    kicked = ImpulseDisturbance(env, magnitude=100.0, at_step=1)
+
+    def run(wrapped):
+        def body(st, k):
+            nxt = wrapped.step(k, st, jnp.zeros(1), params)
+            return nxt, nxt.obs[1]
+
+        st0 = env.reset(jax.random.key(0), params)
+        st0 = st0._replace(obs=st0.obs.at[0].set(2.0), sim=st0.sim.at[0].set(2.0))
+        return jax.lax.scan(body, st0, jax.random.split(jax.random.key(1), 3))[1]
+
+    plain, pushed = np.asarray(run(env)), np.asarray(run(kicked))
+    dv = pushed - plain  # cart-velocity change: only from step 1 on, positive (x > 0)
+    assert dv[0] == 0.0 and dv[1] > 1.0 and dv[2] == pytest.approx(dv[1], rel=0.05)
