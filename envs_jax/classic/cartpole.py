@@ -79,7 +79,7 @@ class CartPoleParams(NamedTuple):
     length: jax.Array  # m, half the pole length
     force_mag: jax.Array  # N, force for action 1.0
     tau: jax.Array  # s, Euler step
-    x_threshold: jax.Array  # m, terminate when x > x_threshold (and |x| for cost in eq. 5-2)
+    x_threshold: jax.Array  # m, terminate when x > x_threshold; also scales r1 of eq. (5-2)
     x_low_threshold: jax.Array  # m, terminate when x < x_low_threshold (code CMDP: -1)
     theta_threshold: jax.Array  # rad, terminate when |θ| > theta_threshold
     force_noise: jax.Array  # N, std of the actuation noise (0 = off)
