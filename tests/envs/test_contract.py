@@ -1,0 +1,210 @@
+"""The env contract (DESIGN.md §4, §6.3), checked for EVERY name in ``envs_jax.names()``.
+
+Shapes, dtypes, finiteness, identical tree structure / dtypes / weak types of reset vs step,
+non-negative costs, jit and vmap over 1024 envs, same key -> same trajectory, truncation at
+exactly ``max_steps`` (through ``envs_jax.make``), no recompilation when a step is fed its own
+output, the NaN-action policy and bad action shapes. MJX envs (slow XLA compiles on CPU) are
+marked ``slow`` rather than skipped.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs_jax
+from envs_jax.base import Box, Discrete
+
+NUM_ENVS = 1024
+TRUNCATE_AT = 4  # max_steps override used for the truncation check
+MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
+
+
+def env_params():
+    marks = {True: [pytest.mark.slow], False: []}
+    return [pytest.param(n, marks=marks[n.startswith(MJX_PREFIXES)]) for n in envs_jax.names()]
+
+
+def sample_action(env, key):
+    space = env.action_space
+    if isinstance(space, Discrete):
+        return jax.random.randint(key, (), 0, space.n)
+    return jax.random.uniform(key, (env.action_size,), jnp.float32, -1.0, 1.0)
+
+
+class Harness:
+    """One env made with ``max_steps=TRUNCATE_AT`` and its jitted functions (built once)."""
+
+    def __init__(self, name):
+        self.name = name
+        self.default_env, _ = envs_jax.make(name)
+        self.env, self.params = envs_jax.make(name, max_steps=TRUNCATE_AT)
+        self.traces = 0
+
+        def counted_step(key, state, action, params):
+            self.traces += 1  # runs only while tracing
+            return self.env.step(key, state, action, params)
+
+        self.reset = jax.jit(self.env.reset)
+        self.step = jax.jit(counted_step)
+
+        def reset_act_step(key, params):  # one program: vmapped reset, action draw, step
+            keys = jax.random.split(key, NUM_ENVS)
+            states = jax.vmap(self.env.reset, in_axes=(0, None))(keys, params)
+            akeys = jax.random.split(jax.random.fold_in(key, 1), NUM_ENVS)
+            actions = jax.vmap(lambda k: sample_action(self.env, k))(akeys)
+            nxt = jax.vmap(self.env.step, in_axes=(0, 0, 0, None))(keys, states, actions, params)
+            return keys, actions, nxt
+
+        self.batched = jax.jit(reset_act_step)
+
+    def rollout(self, key, num_steps):
+        """Python loop of jitted steps with random actions; stops at the episode end."""
+        k_reset, key = jax.random.split(key)
+        states = [self.reset(k_reset, self.params)]
+        for k in jax.random.split(key, num_steps):
+            k_act, k_step = jax.random.split(k)
+            nxt = self.step(k_step, states[-1], sample_action(self.env, k_act), self.params)
+            states.append(nxt)
+            if bool(nxt.terminated | nxt.truncated):
+                break
+        return states
+
+
+_HARNESSES: dict[str, Harness] = {}
+
+
+@pytest.fixture(scope="module", params=env_params())
+def h(request):
+    if request.param not in _HARNESSES:
+        _HARNESSES[request.param] = Harness(request.param)
+    return _HARNESSES[request.param]
+
+
+def leaf_signature(tree):
+    shapes = jax.eval_shape(lambda t: t, tree)
+    return jax.tree.structure(tree), [
+        (s.shape, s.dtype, bool(getattr(s, "weak_type", False))) for s in jax.tree.leaves(shapes)
+    ]
+
+
+def test_static_attributes(h):
+    env = h.default_env
+    assert isinstance(env.name, str) and env.name == h.name
+    assert env.obs_size > 0 and env.action_size > 0 and env.max_steps > 0
+    assert isinstance(env.observation_space, Box)
+    assert tuple(env.observation_space.shape) == (env.obs_size,)
+    assert isinstance(env.action_space, (Box, Discrete))
+    if isinstance(env.action_space, Box):  # policies always act in [-1, 1]^n
+        assert tuple(env.action_space.shape) == (env.action_size,)
+        np.testing.assert_array_equal(np.broadcast_to(env.action_space.low, (env.action_size,)), -1)
+        np.testing.assert_array_equal(np.broadcast_to(env.action_space.high, (env.action_size,)), 1)
+    assert "disturbance" in h.params._fields
+    for leaf in jax.tree.leaves(h.params):
+        assert jnp.asarray(leaf).dtype == jnp.float32
+
+
+def test_reset_and_step_shapes_dtypes_and_tree_match(h):
+    key = jax.random.key(1)
+    state = h.reset(key, h.params)
+    nxt = h.step(key, state, sample_action(h.env, key), h.params)
+    assert state.obs.shape == (h.env.obs_size,) and state.obs.dtype == jnp.float32
+    for field in ("reward", "cost", "safety_cost"):
+        assert getattr(nxt, field).shape == () and getattr(nxt, field).dtype == jnp.float32
+    assert nxt.terminated.dtype == jnp.bool_ and nxt.truncated.dtype == jnp.bool_
+    assert nxt.t.dtype == jnp.int32 and int(state.t) == 0 and int(nxt.t) == 1
+    assert {"violation", "nan_action"} <= set(state.info)
+    for v in nxt.info.values():
+        assert v.shape == () and v.dtype == jnp.float32
+    # identical structure, shapes, dtypes and weak types: feeding step its own output is safe
+    assert leaf_signature(state) == leaf_signature(nxt)
+    space = h.env.observation_space
+    obs = np.asarray(state.obs)
+    assert np.all(obs >= np.asarray(space.low)) and np.all(obs <= np.asarray(space.high))
+
+
+def test_finite_rollout_and_nonnegative_costs(h):
+    for seed in range(3):
+        for st in h.rollout(jax.random.key(seed), 12):
+            for leaf in (st.obs, st.reward, st.cost, st.safety_cost, *st.info.values()):
+                assert np.all(np.isfinite(np.asarray(leaf))), h.name
+            assert float(st.cost) >= 0.0 and float(st.safety_cost) >= 0.0
+
+
+def test_same_key_same_trajectory(h):
+    a = h.rollout(jax.random.key(7), 6)
+    b = h.rollout(jax.random.key(7), 6)
+    assert len(a) == len(b)
+    for sa, sb in zip(a, b):
+        for la, lb in zip(jax.tree.leaves(sa), jax.tree.leaves(sb)):
+            np.testing.assert_array_equal(np.asarray(la), np.asarray(lb))
+
+
+def test_no_recompilation_on_second_call(h):
+    key = jax.random.key(3)
+    state = h.reset(key, h.params)
+    action = sample_action(h.env, key)
+    state = h.step(key, state, action, h.params)
+    before = h.traces
+    for k in jax.random.split(key, 3):
+        state = h.step(k, state, sample_action(h.env, k), h.params)
+    assert h.traces == before
+
+
+def test_truncation_exactly_at_max_steps(h):
+    assert h.env.max_steps == TRUNCATE_AT
+    assert h.default_env.max_steps == h.default_env.unwrapped.max_steps
+    for seed in range(4):
+        key = jax.random.key(seed)
+        st = h.reset(key, h.params)
+        zero = jnp.zeros((), jnp.int32) if isinstance(h.env.action_space, Discrete) else None
+        action = zero if zero is not None else jnp.zeros(h.env.action_size, jnp.float32)
+        for _ in range(TRUNCATE_AT):
+            st = h.step(key, st, action, h.params)
+            want = int(st.t) >= TRUNCATE_AT and not bool(st.terminated)
+            assert bool(st.truncated) == want
+            if bool(st.terminated):
+                break
+        if not bool(st.terminated):
+            assert int(st.t) == TRUNCATE_AT and bool(st.truncated)
+            return
+    pytest.fail(f"{h.name}: every zero-action episode terminated before {TRUNCATE_AT} steps")
+
+
+def test_jit_vmap_over_1024_envs_matches_single(h):
+    keys, actions, nxt = h.batched(jax.random.key(11), h.params)
+    assert nxt.obs.shape == (NUM_ENVS, h.env.obs_size)
+    assert nxt.reward.shape == nxt.terminated.shape == (NUM_ENVS,)
+    assert np.all(np.isfinite(np.asarray(nxt.obs)))
+    assert np.all(np.asarray(nxt.cost) >= 0) and np.all(np.asarray(nxt.safety_cost) >= 0)
+    for i in (0, NUM_ENVS - 1):
+        single = h.step(keys[i], h.reset(keys[i], h.params), actions[i], h.params)
+        batched = jax.tree.map(lambda x: x[i], nxt)
+        for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5)
+
+
+def test_nan_action_terminates_with_flag(h):
+    if isinstance(h.env.action_space, Discrete):
+        pytest.skip("discrete actions cannot be NaN")
+    key = jax.random.key(5)
+    action = jnp.zeros(h.env.action_size, jnp.float32).at[0].set(jnp.nan)
+    nxt = h.step(key, h.reset(key, h.params), action, h.params)
+    assert bool(nxt.terminated) and float(nxt.info["nan_action"]) == 1.0
+    assert np.all(np.isfinite(np.asarray(nxt.obs)))
+
+
+def test_wrong_action_shape_raises_value_error(h):
+    key = jax.random.key(0)
+    state = h.reset(key, h.params)
+    with pytest.raises(ValueError, match="action"):  # raised at trace time: no compile needed
+        jax.eval_shape(h.env.step, key, state, jnp.zeros(h.env.action_size + 1), h.params)
+
+
+def test_disturbance_direction_matches_disturbance_shape(h):
+    key = jax.random.key(0)
+    state = h.reset(key, h.params)
+    direction = h.env.disturbance_direction(state, sample_action(h.env, key))
+    assert jnp.shape(direction) == jnp.shape(h.params.disturbance)
