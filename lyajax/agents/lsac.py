@@ -1,0 +1,369 @@
+"""LSAC, Lyapunov-based safe SAC (thesis §4-1-2, Algorithm 3, eqs. 4-3, 4-8 to 4-10).
+
+Trained per gradient step, all from the same batch and the same pre-update parameters (the
+code's single ``sess.run``, notes §1.0; as :mod:`lyajax.agents.sac` and ``lac``):
+
+- twin reward critics Q_1, Q_2: eq. (4-9) with the soft value of eq. (4-8), reward form,
+  min of the twins (:mod:`lyajax.losses.sac`, ``objective="reward"``); a' from the target
+  actor (code, notes §1.4);
+- the Lyapunov critic L_c(s, a) on the MAIN batch: eq. (4-4) with the safety cost b as the
+  signal. ``lyapunov="value"`` (eq. 4-5): target ``b + gamma (1 - terminated) L_c'(s', a')``,
+  i.e. L_c is the discounted safety-cost Q function (notes §1.4); ``"cost"``: target b
+  (Table 5-2 uses it for Point-Circle). Head: linear output (notes §1.4, GLC code, the
+  default here) or ``"sum_of_squares"`` (LAC paper) as a variant;
+- the actor, eq. (4-3): ``mean_D[alpha log pi(a~|s) - min_i Q_i(s, a~)] + lambda Delta`` with
+  ``Delta = mean_Dc[L_c(s'_e, a~'_e) - L_c(s_e, a_e) + alpha3 b_e]`` on the EDGE batch from
+  D_c (a~'_e a fresh sample of the current actor at s'_e; gradient only through
+  L_c(s'_e, a~'_e), eq. 4-10; critics frozen). The constant H_t inside eq. (4-3)'s bracket
+  has no gradient and is dropped;
+- lambda: eq. (4-7) on the edge Delta, learned in log space and projected after every step
+  so that lambda stays in [lagrange_min, lagrange_max] without wind-up
+  (:mod:`lyajax.losses.lagrangian`). Thesis Algorithm 3 writes ``lambda <- max(0, lambda +
+  a_lambda L_lambda)`` (projected ascent on lambda itself); the log form with a clip is the
+  original code's (notes §1.4) and what the issue asks for - chosen here, and the only form
+  LSAC implements (LDDPG implements the projected one);
+- alpha: eq. (4-6) in log space.
+
+Edge gating (thesis §4-1-2 "setting lambda to zero until D_c has stored enough
+transitions"; notes §1.4): while ``batch.edge_ready`` is false the Lyapunov term is absent
+from the actor loss (lambda used = 0), log lambda and its optimiser state are NOT updated,
+and ``train/lagrange_multiplier`` reports 0.
+
+Choices (thesis default vs code, DESIGN.md §2):
+- activation tanh (§5-3-2) vs relu (code: ``activation="relu"``); widths 256-256 (§5-3-2 and
+  code); Lyapunov head linear (code, notes §1.4; the thesis is silent for LSAC);
+- Table 5-2 per env: Lyapunov kind, target entropy, alpha3 (fixed), lr 1e-4 / 3e-4 / 3e-4,
+  tau 0.005, gamma 0.99, batch 256 (the trainer's); the code trains L_c with the critic
+  lr (``LR_C``) - the same value 3e-4;
+- lambda0 = 1 and clip (0, 50): the thesis-era GLC-May code (notes §1.4); GLC-Sep's
+  lambda0 0.8 / clip (0, 80) is ``lagrange_init=0.8, lagrange_max=80``. The thesis gives
+  neither;
+- lr of lambda and alpha: the code uses the (decayed) actor lr, 1e-4 (thesis silent);
+  ``decay_lagrange_lr`` (default True, GLC) decays lambda's lr like the others;
+- alpha0 = 1 (code). Time limits bootstrap (code's truncation-as-terminal not reproduced).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import optim
+from lyajax.agents import common as C
+from lyajax.losses import lagrangian as LG
+from lyajax.losses import lyapunov as LY
+from lyajax.losses import sac as S
+from lyajax.train import metrics as M
+from lyajax.train.config import check_choice, check_positive_int, check_range
+from lyajax.types import Agent, OffPolicyBatch
+
+FAMILY = "off_policy"
+LYAPUNOV_KINDS = ("value", "cost")
+
+#: Table 5-2 (LSAC, CMDP tasks): env-name fragment -> (Lyapunov kind, target entropy, alpha3).
+#: Quadrotor lists "Value/Cost"; value is taken (the alpha3 0.8 is the only one given).
+TABLE_5_2 = {
+    "point-circle": ("cost", -2.0, 0.8),
+    "ant": ("value", -8.0, 1.0),
+    "half-cheetah": ("value", -6.0, 1.0),
+    "halfcheetah": ("value", -6.0, 1.0),
+    "quadrotor": ("value", -6.0, 0.8),
+    "cartpole": ("value", -1.0, 0.8),
+}
+
+
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars (DESIGN.md §4)."""
+
+    lr_actor: jax.Array
+    lr_critic: jax.Array
+    lr_lyapunov: jax.Array
+    lr_lagrange: jax.Array
+    lr_alpha: jax.Array
+    gamma: jax.Array
+    tau: jax.Array
+    alpha3: jax.Array
+    target_entropy: jax.Array
+    alpha_init: jax.Array
+    lagrange_init: jax.Array
+    lagrange_min: jax.Array
+    lagrange_max: jax.Array
+
+
+def _check_common(o: str, cfg: Any, lr_fields: tuple[str, ...]) -> None:
+    """Validation shared by the LSAC and SSAC configs (same field names)."""
+    check_choice(o, "activation", cfg.activation, ("tanh", "relu", "elu"))
+    for f in lr_fields:
+        check_range(o, f, getattr(cfg, f), 0.0, 1.0)
+    check_range(o, "gamma", cfg.gamma, 0.0, 1.0, hi_open=True)
+    check_range(o, "tau", cfg.tau, 0.0, 1.0, lo_open=True)
+    check_range(o, "alpha_init", cfg.alpha_init, 0.0, None, lo_open=True)
+    check_range(o, "lagrange_min", cfg.lagrange_min, 0.0, None)
+    check_range(o, "lagrange_max", cfg.lagrange_max, cfg.lagrange_min, None, lo_open=True)
+    check_range(o, "lagrange_init", cfg.lagrange_init, cfg.lagrange_min, cfg.lagrange_max)
+    if cfg.target_entropy is not None:
+        check_range(o, "target_entropy", cfg.target_entropy)
+    for f in ("actor_hidden", "critic_hidden", "safety_hidden"):
+        widths = getattr(cfg, f)
+        if not widths or any(int(h) < 1 for h in widths):
+            raise ValueError(f"{o}.{f} = {widths!r} must be non-empty widths >= 1")
+
+
+def _entropy(cfg: Any, owner: str, action_size: int | None) -> float:
+    if cfg.target_entropy is not None:
+        return cfg.target_entropy
+    if action_size is None:
+        raise ValueError(f"{owner}.hparams: target_entropy is None; pass action_size")
+    return -float(action_size)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Config:
+    """LSAC settings (defaults: Table 5-2 CartPole column, §5-3-2, notes §1.4).
+
+    Attributes:
+        lyapunov: L_c target: ``"value"`` (eq. 4-5 on b) or ``"cost"`` (target b).
+        head: L_c output: ``"linear"`` (code, notes §1.4) or ``"sum_of_squares"``.
+        lyapunov_features: width of the squared layer of ``"sum_of_squares"`` (16).
+        activation: hidden activation of all networks (§5-3-2: tanh; code: relu).
+        actor_hidden: actor widths (§5-3-2: 256-256).
+        critic_hidden: twin Q widths (§5-3-2: 256-256).
+        safety_hidden: L_c widths (§5-3-2: 256-256).
+        lr_actor: actor lr (Table 5-2: 1e-4).
+        lr_critic: Q lr (Table 5-2: 3e-4).
+        lr_lyapunov: L_c lr (Table 5-2: 3e-4; code uses the critic lr, also 3e-4).
+        lr_lagrange: lambda lr (code: the actor lr 1e-4; thesis silent).
+        lr_alpha: alpha lr (code: the actor lr 1e-4).
+        decay_lagrange_lr: decay lambda's lr with the others (GLC code: yes).
+        gamma: discount of Q and L_c (Table 5-2: 0.99).
+        tau: target smoothing (Table 5-2: 0.005).
+        alpha3: fixed decrease rate in Delta (Table 5-2, CartPole 0.8); [0, 1) for "cost".
+        target_entropy: H_t (Table 5-2, CartPole -1); ``None`` = -dim(A).
+        alpha_init: alpha0 (code: 1).
+        lagrange_init: lambda0 once D_c is ready (GLC-May code: 1; Sep 0.8).
+        lagrange_min: lower clip of lambda (code: 0).
+        lagrange_max: upper clip of lambda (GLC-May code: 50; Sep 80).
+    """
+
+    lyapunov: str = "value"
+    head: str = "linear"
+    lyapunov_features: int = 16
+    activation: str = "tanh"
+    actor_hidden: tuple[int, ...] = (256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    safety_hidden: tuple[int, ...] = (256, 256)
+    lr_actor: float = 1e-4
+    lr_critic: float = 3e-4
+    lr_lyapunov: float = 3e-4
+    lr_lagrange: float = 1e-4
+    lr_alpha: float = 1e-4
+    decay_lagrange_lr: bool = True
+    gamma: float = 0.99
+    tau: float = 0.005
+    alpha3: float = 0.8
+    target_entropy: float | None = -1.0
+    alpha_init: float = 1.0
+    lagrange_init: float = 1.0
+    lagrange_min: float = 0.0
+    lagrange_max: float = 50.0
+
+    def __post_init__(self):
+        o = "LSACConfig"
+        check_choice(o, "lyapunov", self.lyapunov, LYAPUNOV_KINDS)
+        check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
+        check_positive_int(o, "lyapunov_features", self.lyapunov_features)
+        lrs = ("lr_actor", "lr_critic", "lr_lyapunov", "lr_lagrange", "lr_alpha")
+        _check_common(o, self, lrs)
+        if self.lyapunov == "cost":  # thesis §5-5: alpha3 in [0, 1) for a cost Lyapunov
+            check_range(o, "alpha3", self.alpha3, 0.0, 1.0, hi_open=True)
+        else:
+            check_range(o, "alpha3", self.alpha3, 0.0, None)
+
+    def hparams(self, action_size: int | None = None) -> Hparams:
+        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
+        vals = (
+            self.lr_actor, self.lr_critic, self.lr_lyapunov, self.lr_lagrange, self.lr_alpha,
+            self.gamma, self.tau, self.alpha3, _entropy(self, "LSACConfig", action_size),
+            self.alpha_init, self.lagrange_init, self.lagrange_min, self.lagrange_max,
+        )  # fmt: skip
+        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+
+
+def default_config(env_name: str, *, source: str = "thesis") -> Config:
+    """Table 5-2 defaults for ``env_name`` (Lyapunov kind, target entropy, alpha3).
+
+    Envs outside Table 5-2 get the CartPole column's alpha3 and H_t = -dim(A).
+    ``source="code"`` switches to the GLC-Sep code (relu, lambda0 0.8, clip (0, 80),
+    alpha3 1.0, value Lyapunov; notes §1.4).
+    """
+    check_choice("lsac.default_config", "source", source, ("thesis", "code"))
+    row = next((v for k, v in TABLE_5_2.items() if k in env_name), None)
+    kind, ent, alpha3 = row if row else ("value", None, 0.8)
+    if source == "code":
+        return Config(activation="relu", lagrange_init=0.8, lagrange_max=80.0, alpha3=1.0,
+                      target_entropy=None)  # fmt: skip
+    return Config(lyapunov=kind, target_entropy=ent, alpha3=alpha3)
+
+
+def default_train_config(env_name: str):
+    """Loop settings of the code (notes §1.0/§1.4): k = 100, m = 50, D_c of 1e6, 256 min.
+
+    Budget: 6e5 env steps for CartPole (notes §2.2), 1e6 otherwise (notes §2.3-2.5 vary).
+    """
+    from lyajax.train.off_policy import OffPolicyConfig
+
+    total = 600_000 if "cartpole" in env_name else 1_000_000
+    return OffPolicyConfig(total_steps=total, edge_buffer_size=1_000_000, edge_min_size=256)
+
+
+class SafeSACState(NamedTuple):
+    """State of LSAC and SSAC. ``safety_critic`` is L_c (LSAC) or Q_c (SSAC)."""
+
+    actor: Any
+    critic: Any
+    safety_critic: Any
+    target_actor: Any
+    target_critic: Any
+    target_safety_critic: Any
+    log_alpha: jax.Array
+    log_lagrange: jax.Array
+    opt_actor: Any
+    opt_critic: Any
+    opt_safety: Any
+    opt_alpha: Any
+    opt_lagrange: Any
+    hparams: Any
+
+
+def init_state(key, obs_size, action_size, cfg, hp, tx) -> SafeSACState:
+    """Fresh LSAC/SSAC state (shared): networks, targets = copies, log alpha/lambda."""
+    k_a, k_q, k_l = jax.random.split(key, 3)
+    actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
+    critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden)
+    safety = C.lyapunov_init(
+        k_l, obs_size, action_size, cfg.safety_hidden, cfg.head, cfg.lyapunov_features
+    )
+    log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
+    log_lag = LG.project_log_multiplier(
+        jnp.log(jnp.maximum(hp.lagrange_init, LG.LOG_FLOOR_VALUE)), hp.lagrange_min,
+        hp.lagrange_max,
+    ).astype(jnp.float32)  # fmt: skip
+    return SafeSACState(
+        actor, critic, safety, actor, critic, safety, log_alpha, log_lag,
+        tx.init(actor), tx.init(critic), tx.init(safety), tx.init(log_alpha), tx.init(log_lag), hp,
+    )  # fmt: skip
+
+
+def reward_sac_terms(cfg, params, st: SafeSACState, key, tr, a_next, logp_next):
+    """Reward-SAC part shared by LSAC/SSAC: (Q loss, actor SAC loss, log pi [B], alpha).
+
+    eqs. (4-8)/(4-9) for Q (a' = ``a_next`` from the target actor) and the first line of
+    eq. (4-3) for the actor (Q frozen).
+    """
+    actor, critic, _, log_alpha, _ = params
+    q_batch = C.batched(C.q_apply, cfg.activation)
+    alpha = jnp.exp(log_alpha)
+    next_q = q_batch(st.target_critic, tr.next_obs, a_next)
+    target = S.soft_q_target(tr.reward, tr.terminated, next_q, logp_next,
+                             jax.lax.stop_gradient(alpha), st.hparams.gamma, "reward")  # fmt: skip
+    q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
+    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
+    a_pi, logp = sample(jax.random.split(key, tr.obs.shape[0]), actor, tr.obs, cfg.activation)
+    q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi)
+    return q_loss, S.actor_loss(logp, q_pi, alpha, "reward"), logp, alpha
+
+
+def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
+    """Sum of the LSAC losses and the metrics (module docstring); pure, for tests too.
+
+    Args:
+        cfg: the config (static choices).
+        params: ``(actor, critic, lyapunov, log_alpha, log_lagrange)`` differentiated.
+        st: the agent state (targets, hparams).
+        key: PRNG key.
+        batch: main ``[B]`` and edge ``[Be]`` transitions, ``edge_ready`` ``[]``.
+
+    Returns:
+        ``(total, aux)``: every loss reaches only its own parameters (stop-gradients), so
+        the gradient of the total is the tuple of the separate gradients.
+    """
+    actor, _, lyap, log_alpha, log_lag = params
+    hp, tr, ed, act_fn = st.hparams, batch.main, batch.edge, cfg.activation
+    l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
+    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
+    k_targ, k_pi, k_edge = jax.random.split(key, 3)
+    a_next, logp_next = sample(jax.random.split(k_targ, tr.obs.shape[0]), st.target_actor,
+                               tr.next_obs, act_fn)  # fmt: skip
+    q_loss, sac_loss, logp, alpha = reward_sac_terms(cfg, params, st, k_pi, tr, a_next, logp_next)
+    next_l = None
+    if cfg.lyapunov == "value":
+        next_l = l_batch(st.target_safety_critic, tr.next_obs, a_next)
+    l_target = LY.lyapunov_target(cfg.lyapunov, tr.safety_cost, tr.terminated, next_l, hp.gamma)
+    l_loss = LY.lyapunov_critic_loss(l_batch(lyap, tr.obs, tr.action), l_target)
+    frozen = jax.lax.stop_gradient(lyap)
+    a_edge, _ = sample(jax.random.split(k_edge, ed.obs.shape[0]), actor, ed.next_obs, act_fn)
+    l_next_e = l_batch(frozen, ed.next_obs, a_edge)
+    delta = LY.lyapunov_delta(
+        l_next_e, l_batch(frozen, ed.obs, ed.action), ed.safety_cost, hp.alpha3
+    )
+    ready = batch.edge_ready.astype(jnp.float32)
+    lam = ready * jnp.exp(log_lag)
+    pi_loss = sac_loss + jax.lax.stop_gradient(lam) * delta
+    lag_loss = ready * LG.lagrange_loss(log_lag, delta)
+    t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
+    aux = {
+        M.CRITIC_LOSS: q_loss, M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss, M.ALPHA_LOSS: t_loss, M.LYAPUNOV_DELTA: delta,
+        M.LAGRANGE_MULTIPLIER: lam, M.ALPHA: alpha, M.ALPHA3: hp.alpha3,
+        M.ENTROPY: -jnp.mean(logp),
+    }  # fmt: skip
+    return q_loss + l_loss + pi_loss + lag_loss + t_loss, aux
+
+
+def apply_grads(tx, st: SafeSACState, grads, lr_scale, lr_safety, decay_lagrange_lr, ready):
+    """One Adam step of every part, then Polyak targets; lambda only moves when ``ready``."""
+    hp = st.hparams
+    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
+    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1], hp.lr_critic * lr_scale)
+    safety, opt_s = optim.apply(tx, st.opt_safety, st.safety_critic, grads[2],
+                                lr_safety * lr_scale)  # fmt: skip
+    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[3],
+                                   hp.lr_alpha * lr_scale)  # fmt: skip
+    lag_lr = hp.lr_lagrange * (lr_scale if decay_lagrange_lr else 1.0)
+    log_lag, opt_m = optim.apply(tx, st.opt_lagrange, st.log_lagrange, grads[4], lag_lr)
+    log_lag = LG.project_log_multiplier(log_lag, hp.lagrange_min, hp.lagrange_max)
+    keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)
+    return st._replace(
+        actor=actor, critic=critic, safety_critic=safety, log_alpha=log_alpha,
+        log_lagrange=keep(log_lag, st.log_lagrange), opt_lagrange=keep(opt_m, st.opt_lagrange),
+        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
+        target_critic=C.soft_update(st.target_critic, critic, hp.tau),
+        target_safety_critic=C.soft_update(st.target_safety_critic, safety, hp.tau),
+        opt_actor=opt_a, opt_critic=opt_q, opt_safety=opt_s, opt_alpha=opt_t,
+    )  # fmt: skip
+
+
+def params_of(st: SafeSACState) -> tuple:
+    """The differentiated part of the state, in the order :func:`losses` expects."""
+    return (st.actor, st.critic, st.safety_critic, st.log_alpha, st.log_lagrange)
+
+
+def make(obs_size: int, action_size: int, config: Config) -> Agent:
+    """Build the LSAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
+    cfg = config
+    tx = optim.adam()
+
+    def init(key, hparams: Hparams | None = None) -> SafeSACState:
+        hp = cfg.hparams(action_size) if hparams is None else hparams
+        return init_state(key, obs_size, action_size, cfg, hp, tx)
+
+    def update(key, st: SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
+        grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(params_of(st))
+        st = apply_grads(tx, st, grads, lr_scale, st.hparams.lr_lyapunov, cfg.decay_lagrange_lr,
+                         batch.edge_ready)  # fmt: skip
+        return st, aux
+
+    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
