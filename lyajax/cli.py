@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -133,13 +134,27 @@ def _trainer_factory(family: str):
 
 
 def _default_configs(mod: Any, env_name: str, family: str) -> dict:
-    """Config sections of an algorithm: ``{"agent": ...}`` plus ``"train"`` if separate."""
-    cfg = mod.default_config(env_name)
-    if isinstance(cfg, dict):
-        return dict(cfg)
-    if isinstance(cfg, tuple) and not hasattr(cfg, "_fields"):
-        return dict(zip(("agent", "train"), cfg))
-    return {"agent": cfg}
+    """Config sections ``{"agent": ..., "train": ...}`` of an algorithm on an env.
+
+    ``agent`` is ``mod.default_config(env_name)`` (thesis tables). ``train`` is the loop
+    config: the agent module's ``default_train_config(env_name)`` or
+    ``default_trainer_config()`` if it has one (e.g. CPO's 10 000 steps per iteration,
+    notes §1.8), else the family's config class with its defaults
+    (``lyajax.train.off_policy.OffPolicyConfig`` / ``on_policy.OnPolicyConfig``).
+    """
+    configs = {"agent": mod.default_config(env_name)}
+    if hasattr(mod, "default_train_config"):
+        configs["train"] = mod.default_train_config(env_name)
+    elif hasattr(mod, "default_trainer_config"):
+        configs["train"] = mod.default_trainer_config()
+    else:
+        train_mod = importlib.import_module(f"lyajax.train.{family}")
+        cls = "".join(w.capitalize() for w in family.split("_")) + "Config"
+        configs["train"] = getattr(train_mod, cls)()
+    return configs
+
+
+_BUILT: dict[str, Built] = {}
 
 
 def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None = None) -> Built:
@@ -157,7 +172,13 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
     import envs_jax
     from lyajax import algos
 
-    mod = algos.module(algo)
+    cache_key = json.dumps([algo, env_name, list(sets), steps])
+    if cache_key in _BUILT:  # same request in this process: same trainer, no recompile
+        return _BUILT[cache_key]
+    try:
+        mod = algos.module(algo)
+    except ImportError:
+        raise ValueError(f"algorithm {algo!r} is not implemented yet; see `lyajax list`") from None
     if env_name not in envs_jax.names():
         raise ValueError(f"unknown environment {env_name!r}; known: {', '.join(envs_jax.names())}")
     family = mod.FAMILY
@@ -171,13 +192,11 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
         changes[owners[0]][field] = int(steps)
     configs = {s: _replace(c, changes[s]) for s, c in configs.items()}
     env, env_params = envs_jax.make(env_name, **env_overrides)
-    agent_cfg = configs["agent"]
-    agent = mod.make(env.obs_size, env.action_size, agent_cfg)
-    make_train = _trainer_factory(family)
-    train_cfg = configs.get("train", agent_cfg)
-    trainer = make_train(env, env_params, agent, train_cfg)
+    agent = mod.make(env.obs_size, env.action_size, configs["agent"])
+    trainer = _trainer_factory(family)(env, env_params, agent, configs["train"])
     spec = {"algo": algo, "env": env_name, "family": family, "sets": list(sets), "steps": steps}
-    return Built(trainer, configs, spec)
+    _BUILT[cache_key] = Built(trainer, configs, spec)
+    return _BUILT[cache_key]
 
 
 def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
@@ -210,6 +229,11 @@ def _jsonable(x: Any) -> Any:
 
 # ----------------------------------------------------------------------------- the loop
 
+# Compiled chunk programs, kept for the life of the process so that repeated in-process
+# calls (tests, notebooks, --max-chunks then --resume) compile once. Keyed by the trainer
+# object; the value holds a reference to it, so its id cannot be reused.
+_COMPILED: dict[tuple, tuple] = {}
+
 
 def _agent_state(carry: Any) -> Any:
     """The agent part of a trainer carry (for ``params.npz``), else the whole carry."""
@@ -219,6 +243,29 @@ def _agent_state(carry: Any) -> Any:
         if isinstance(carry, dict) and name in carry:
             return carry[name]
     return carry
+
+
+def compile_chunks(trainer: Any, seeds: Sequence[int], chunk_evals: int):
+    """``(keys, template, init, run, compile_s)`` for ``vmap`` over ``seeds``.
+
+    ``init`` is ``jit(vmap(trainer.init))``; ``run`` is ``vmap(run(., chunk_evals))``
+    compiled ahead of time against ``template`` (``jax.eval_shape`` of init), so every
+    chunk reuses one executable; ``compile_s`` is 0 when it came from the cache.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
+    cache_key = (id(trainer), len(seeds), chunk_evals)
+    if cache_key not in _COMPILED:
+        template = jax.eval_shape(jax.vmap(trainer.init), keys)
+        t0 = time.perf_counter()
+        run = jax.jit(jax.vmap(lambda c: trainer.run(c, chunk_evals))).lower(template).compile()
+        init = jax.jit(jax.vmap(trainer.init))
+        _COMPILED[cache_key] = (trainer, template, init, run, time.perf_counter() - t0)
+    _, template, init, run, compile_s = _COMPILED[cache_key]
+    _COMPILED[cache_key] = (trainer, template, init, run, 0.0)
+    return keys, template, init, run, compile_s
 
 
 def train_run(
@@ -247,68 +294,92 @@ def train_run(
         max_chunks: stop after this many chunks (resume later); None: run to the end.
 
     Returns:
-        Timing summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``.
+        Summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``.
 
     Raises:
         DivergedError: a metric became NaN/inf; rows up to that chunk are kept.
         runs.CheckpointError: ``resume`` with a missing/corrupt/mismatched checkpoint.
     """
-    import jax
-    import jax.numpy as jnp
-
     run_dir = Path(run_dir)
     n_evals, spe = int(trainer.num_evals), int(trainer.steps_per_eval)
     if chunk_evals < 1 or n_evals % chunk_evals:
         raise ValueError(f"chunk_evals = {chunk_evals} must divide num_evals = {n_evals}")
-    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
-    template = jax.eval_shape(jax.vmap(trainer.init), keys)
-    t0 = time.perf_counter()
-    run = jax.jit(jax.vmap(lambda c: trainer.run(c, chunk_evals))).lower(template).compile()
-    compile_s = time.perf_counter() - t0
+    keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals)
+    print(f"compiled {desc} ({chunk_evals} eval(s) per call) in {compile_s:.1f} s", file=sys.stderr)
     log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
     if resume:
         carry, meta = runs.load_checkpoint(run_dir / runs.CHECKPOINT, template)
         done = int(meta["evals_done"])
         log.load(done)
     else:
-        carry, done = jax.jit(jax.vmap(trainer.init))(keys), 0
-    bar = runs_progress(n_evals * spe, len(seeds), done * spe, progress, desc)
-    bar.write(f"compiled {desc} chunk of {chunk_evals} eval(s) in {compile_s:.1f} s")
-    saved, last_save, chunks, t_run = done, time.perf_counter(), 0, time.perf_counter()
+        carry, done = init(keys), 0
+    loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, checkpoint_secs, (carry, done))
+    bar = _progress(n_evals * spe, len(seeds), done * spe, progress, desc)
+    t0 = time.perf_counter()
     try:
-        while done < n_evals and (max_chunks is None or chunks < max_chunks):
-            new_carry, metrics = run(carry)
-            m = runs.flatten_metrics(metrics)
-            steps = [(done + j + 1) * spe for j in range(chunk_evals)]
-            log.append(m, steps)
-            log.flush()
-            bad = runs.first_nan(m, seeds, steps)
-            if bad is not None:
-                raise DivergedError(
-                    f"metric {bad[0]} became non-finite for seed {bad[1]} at env step {bad[2]}; "
-                    f"stopped: {run_dir / runs.METRICS} keeps every row so far, the last "
-                    f"checkpoint is at env step {saved * spe}"
-                )
-            carry, done, chunks = new_carry, done + chunk_evals, chunks + 1
-            now = time.perf_counter()
-            if done == n_evals or now - last_save >= checkpoint_secs:
-                runs.save_checkpoint(run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
-                saved, last_save = done, now
-            bar.update(done * spe, m)
+        chunks = 0
+        while loop.done < n_evals and (max_chunks is None or chunks < max_chunks):
+            loop.step(final=loop.done + chunk_evals == n_evals)
+            bar.update(loop.done * spe, loop.last)
+            chunks += 1
     except KeyboardInterrupt:
-        if done > saved:
-            runs.save_checkpoint(run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
-        bar.write(f"interrupted at env step {done * spe}; resume with --resume {run_dir}")
+        loop.save()
+        bar.write(f"interrupted at env step {loop.done * spe}; resume with --resume {run_dir}")
         raise
     finally:
         bar.close()
-    run_s = time.perf_counter() - t_run
-    if done == n_evals:
-        runs.save_params(run_dir / runs.PARAMS, _agent_state(carry))
-    return {"compile_s": compile_s, "run_s": run_s, "evals_done": done, "finished": done == n_evals}
+    finished = loop.done == n_evals
+    if finished:
+        runs.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
+    return {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
+            "evals_done": loop.done, "finished": finished}  # fmt: skip
 
 
-def runs_progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):
+class _Loop:
+    """Host side of one chunk: metrics rows, NaN check, checkpoint (see :func:`train_run`)."""
+
+    def __init__(self, run_dir, run, log, seeds, spe, chunk_evals, checkpoint_secs, state):
+        self.run_dir, self.run, self.log, self.seeds = run_dir, run, log, list(seeds)
+        self.spe, self.chunk_evals, self.checkpoint_secs = spe, chunk_evals, checkpoint_secs
+        self.state = state  # (carry, evals done): replaced in ONE assignment (Ctrl-C safe)
+        self.saved = state[1]
+        self.last_save = time.perf_counter()
+        self.last: dict = {}
+
+    @property
+    def done(self) -> int:
+        return self.state[1]
+
+    def step(self, final: bool) -> None:
+        """Run one compiled chunk, record it, advance ``state``, checkpoint if due."""
+        new_carry, metrics = self.run(self.state[0])
+        m = runs.flatten_metrics(metrics)  # the one host sync per chunk
+        steps = [(self.done + j + 1) * self.spe for j in range(self.chunk_evals)]
+        if "env_steps" in m:  # the trainer's own count is authoritative (same for all seeds)
+            steps = [int(x) for x in m.pop("env_steps")[0]]
+        self.log.append(m, steps)
+        self.log.flush()
+        bad = runs.first_nan(m, self.seeds, steps)
+        if bad is not None:
+            raise DivergedError(
+                f"metric {bad[0]} became non-finite for seed {bad[1]} at env step {bad[2]}; "
+                f"stopped: {self.run_dir / runs.METRICS} keeps every row so far, the last "
+                f"checkpoint is at env step {self.saved * self.spe}"
+            )
+        self.last = m
+        self.state = (new_carry, self.done + self.chunk_evals)
+        if final or time.perf_counter() - self.last_save >= self.checkpoint_secs:
+            self.save()
+
+    def save(self) -> None:
+        """Checkpoint the current carry if it is newer than the last checkpoint."""
+        carry, done = self.state
+        if done > self.saved:
+            runs.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
+            self.saved, self.last_save = done, time.perf_counter()
+
+
+def _progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):
     from lyajax.progress import Progress
 
     return Progress(total, num_seeds, initial=initial, enabled=enabled, desc=desc)

@@ -191,6 +191,8 @@ class MetricsLog:
 
     def append(self, metrics: dict[str, np.ndarray], env_steps: Sequence[int]) -> None:
         """Add one chunk: ``metrics[name]`` is ``[num_seeds, C]``, ``env_steps`` has ``C``."""
+        if "seed" in metrics or "env_steps" in metrics:
+            raise ValueError("metric names 'seed' and 'env_steps' are reserved for the CSV columns")
         if self.names is None:
             evals = sorted(n for n in metrics if n.startswith("eval/"))
             self.names = evals + sorted(n for n in metrics if not n.startswith("eval/"))

@@ -27,9 +27,13 @@ from lyajax.types import Trainer
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class FakeConfig:
+class FakeLoopConfig:
     total_steps: int = 600
     eval_every: int = 100
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FakeConfig:
     lr: float = 0.1
     nan_seed: int = -1  # this seed's eval/cost becomes NaN at eval 3
     hidden: tuple = (4, 4)
@@ -39,6 +43,7 @@ class FakeConfig:
 
 
 def _fake_make_train(env, env_params, agent, config):
+    config = types.SimpleNamespace(**dataclasses.asdict(agent), **dataclasses.asdict(config))
     num_evals = config.total_steps // config.eval_every
 
     def init(key):
@@ -74,7 +79,8 @@ class _FakeEnv:
 FAKE = types.SimpleNamespace(
     FAMILY="fake",
     default_config=lambda env_name: FakeConfig(),
-    make=lambda obs_size, action_size, config: None,
+    default_train_config=lambda env_name: FakeLoopConfig(),
+    make=lambda obs_size, action_size, config: config,
 )
 
 
@@ -110,7 +116,8 @@ def test_train_writes_run_dir(fake, tmp_path):
     assert rc == 0
     cfg = json.loads((out / runs.CONFIG).read_text())
     assert cfg["algo"] == "fake" and cfg["seeds"] == [0, 1, 2]
-    assert cfg["config"]["agent"]["lr"] == 0.2 and cfg["chunk_evals"] == 2
+    assert cfg["config"]["agent"]["lr"] == 0.2 and cfg["config"]["train"]["total_steps"] == 600
+    assert cfg["chunk_evals"] == 2
     assert cfg["versions"]["jax"] == jax.__version__
     table = runs.read_metrics(out / runs.METRICS)
     assert list(table)[:4] == ["seed", "env_steps", "eval/cost", "eval/return"]
@@ -209,7 +216,7 @@ def test_bad_input(fake, tmp_path, capsys, extra, message):
 def test_unknown_field_lists_fields(fake, tmp_path, capsys):
     train(tmp_path, "--set", "bogus=1")
     err = capsys.readouterr().err
-    assert "agent.lr" in err and "agent.total_steps" in err
+    assert "agent.lr" in err and "train.total_steps" in err
 
 
 def test_existing_out_is_not_overwritten(fake, tmp_path, capsys):
@@ -244,3 +251,38 @@ def test_coerce_types():
     assert cli._coerce(0.5, "2", "x") == 2.0
     with pytest.raises(ValueError, match="cannot parse '1.5' as int"):
         cli._coerce(3, "1.5", "x")
+
+
+# ----------------------------------------------------------------------------- the real trainer
+
+TINY = ["--set", "hidden=16,16", "--set", "eval_every=500", "--set", "warmup_steps=200",
+        "--set", "eval_episodes=2", "--set", "grad_steps_per_iter=4", "--set", "batch_size=32",
+        "--set", "env.max_steps=50"]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_real_train_resume_bit_identical(tmp_path):
+    """SAC on cartpole-cost, 2 seeds x 1500 steps: files, then stop+resume == uninterrupted.
+
+    One compile serves the three calls (same request => cached program in-process).
+    """
+    base = ["train", "--algo", "sac", "--env", "cartpole-cost", "--seeds", "0-1"]
+    base += ["--steps", "1500", "--no-progress"] + TINY
+    assert cli.main(base + ["--out", str(tmp_path / "full")]) == 0
+    full = tmp_path / "full"
+    for name in runs.RUN_FILES:
+        assert (full / name).stat().st_size > 0, name
+    table = runs.read_metrics(full / runs.METRICS)
+    for col in ("eval/cost", "eval/return", "eval/length", "train/critic_loss"):
+        assert col in table and np.isfinite(table[col]).all(), col
+    np.testing.assert_array_equal(table["env_steps"], [500, 500, 1000, 1000, 1500, 1500])
+    part = tmp_path / "part"
+    assert cli.main(base + ["--out", str(part), "--max-chunks", "1", "--checkpoint-secs", "0"]) == 0
+    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 0
+    a, b = runs.read_metrics(full / runs.METRICS), runs.read_metrics(part / runs.METRICS)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    with np.load(full / runs.PARAMS) as za, np.load(part / runs.PARAMS) as zb:
+        assert za.files == zb.files and any("actor" in f for f in za.files)
+        for f in za.files:
+            np.testing.assert_array_equal(za[f], zb[f], err_msg=f)
