@@ -1,0 +1,232 @@
+"""LPPO: PPO with the Lyapunov decrease condition as a Lagrangian term (thesis §4-2-1).
+
+Thesis eq. (4-12), minimised over the policy:
+``J(pi) = E[-J_clip(s, a) + lambda (r(theta) L(s') - L(s) + alpha3 b(s))]``
+with the clipped surrogate J_clip of eq. (4-11) and the importance ratio r(theta). The
+gradient reaches the policy through r(theta) only: ``L(s')`` and ``L(s)`` are
+stop-gradient'd (reference notes §1.6 does the same). L(s') is evaluated at the TRUE next
+observation; the original code's next-obs quirk (the reset obs at episode ends, notes
+§1.6) is NOT reproduced.
+
+Choices, thesis (default) vs original code (named option):
+
+- Lyapunov network: its own 64-64 tanh MLP (thesis §5-3-1, ``lyapunov_net="separate"``);
+  the code puts a linear head on the policy trunk (notes §1.6, ``"policy_head"``).
+- L target: the immediate safety cost b ("Cost", Table 5-1, ``lyapunov_target="cost"``)
+  or the GAE(gamma, lambda) return of b with L as its critic (``"value"``, the code's
+  ``approximate_value_function=True``). Loss ``0.5 (L(s) - target)^2`` (thesis Alg. 4);
+  ``clip_lyapunov_loss=True`` is the code's PPO2-clipped version; weight 0.5 (code
+  ``lf_coef``) in the joint Adam loss.
+- Multiplier: projected ascent ``lambda <- max(0, lambda + lagrange_lr * L_lambda)`` once
+  per iteration after the SGD epochs, with ``L_lambda`` the batch mean of
+  ``r(theta) L(s') - L(s) + alpha3 b`` at the updated parameters (thesis Algorithm 4).
+  The code instead learns log lambda by Adam in the same loss (notes §1.6): not
+  implemented. ``lagrange_init = 1`` is the code's lambda_0 (the thesis gives none);
+  ``lagrange_lr = 0.05`` is not given by either source: it makes lambda move at about the
+  rate of the code's Adam on log lambda (lr 3e-4 x 320 minibatches ~ 0.1 per iteration).
+- alpha3: adaptive from ``alpha3_init = 1e-9`` up to the bound ``alpha3_max`` (Table 5-1:
+  0.8 for Point-Circle, 0.2 for Ant/HalfCheetah/Quadrotor; the table's footnote says "upper
+  bound 0.2", the per-env entries are used). Rule eq. (4-13) (``alpha3_rule="thesis"``):
+  after each update ``alpha3 <- min(1.5 alpha3, bound)`` if the rollout's summed safety
+  cost is > 0, else ``min(1.01 alpha3, bound)``. ``"code"`` (notes §1.6): x1.5 when the
+  mean episode safety cost (here: of the episodes ended in the rollout; the code uses the
+  last 100 episodes) exceeds its running maximum (initially 0), which is then updated, and
+  ALWAYS also x1.01. ``alpha3_adaptive=False`` holds alpha3 at the bound.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import nets
+from lyajax.agents import onpolicy_common as common
+from lyajax.agents import ppo
+from lyajax.distributions import gaussian_log_prob
+from lyajax.losses import ppo as ppo_loss
+from lyajax.losses.gae import gae_batch
+from lyajax.train import metrics as M
+from lyajax.train.config import check_choice, check_range
+from lyajax.types import Agent
+
+FAMILY = "on_policy"
+
+
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars of LPPO (PPO's plus the Lyapunov ones)."""
+
+    learning_rate: jax.Array
+    clip_eps: jax.Array
+    gamma: jax.Array
+    gae_lambda: jax.Array
+    ent_coef: jax.Array
+    vf_coef: jax.Array
+    lyapunov_coef: jax.Array
+    lagrange_lr: jax.Array
+    alpha3_max: jax.Array
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Config(ppo.Config):
+    """LPPO settings: PPO's (Table 5-1, baselines) plus the Lyapunov ones below."""
+
+    ALGO: ClassVar[str] = "lppo"
+
+    lyapunov_target: str = "cost"  # "cost": L target b (Table 5-1); "value": GAE return of b
+    lyapunov_net: str = "separate"  # own 64-64 tanh net (thesis §5-3-1) or "policy_head" (code)
+    lyapunov_coef: float = 0.5  # weight of the L loss in the joint loss (code lf_coef)
+    clip_lyapunov_loss: bool = False  # PPO2-clipped L loss (code) instead of 0.5 MSE (Alg. 4)
+    lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
+    lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
+    alpha3_init: float = 1e-9  # starting alpha3 (Table 5-1 footnote)
+    alpha3_max: float = 0.8  # designed bound of eq. (4-13) (Table 5-1, Point-Circle)
+    alpha3_rule: str = "thesis"  # eq. (4-13) trigger, or "code" (notes §1.6)
+    alpha3_adaptive: bool = True  # False: constant alpha3 = alpha3_max
+
+    def _validate(self) -> None:
+        super()._validate()
+        owner = f"{self.ALGO}.Config"
+        check_choice(owner, "lyapunov_target", self.lyapunov_target, ("cost", "value"))
+        check_choice(owner, "lyapunov_net", self.lyapunov_net, ("separate", "policy_head"))
+        check_choice(owner, "alpha3_rule", self.alpha3_rule, ("thesis", "code"))
+        check_range(owner, "lyapunov_coef", self.lyapunov_coef, 0.0)
+        check_range(owner, "lagrange_init", self.lagrange_init, 0.0)
+        check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
+        check_range(owner, "alpha3_init", self.alpha3_init, 0.0, 1e3, lo_open=True)
+        check_range(owner, "alpha3_max", self.alpha3_max, self.alpha3_init, 1e3)
+
+    def hparams(self) -> Hparams:
+        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
+
+
+# Table 5-1: the alpha3 bound per env (Point-Circle 0.8, the MuJoCo tasks 0.2).
+_ALPHA3_MAX = {"point-circle": 0.8, "ant": 0.2, "halfcheetah": 0.2, "half-cheetah": 0.2}
+_ALPHA3_MAX["quadrotor"] = 0.2
+
+
+def default_config(env_name: str) -> Config:
+    """LPPO defaults for ``env_name`` from Table 5-1 (else baselines, bound 0.2)."""
+    bound = next((v for k, v in _ALPHA3_MAX.items() if env_name.startswith(k)), 0.2)
+    return Config(alpha3_max=bound, **ppo.table_5_1(env_name))
+
+
+def alpha3_update(
+    alpha3,
+    running_max,
+    rollout_safety_sum,
+    episode_safety_cost,
+    episodes_ended,
+    bound,
+    rule: str = "thesis",
+):
+    """One step of the adaptive alpha3 (thesis eq. 4-13, or the code's rule, notes §1.6).
+
+    Args:
+        alpha3: ``[]`` current alpha3.
+        running_max: ``[]`` running maximum of the mean episode safety cost (code rule).
+        rollout_safety_sum: ``[]`` sum of b over the rollout (thesis trigger).
+        episode_safety_cost: ``[]`` mean safety cost of the episodes ended in the rollout.
+        episodes_ended: ``[]`` how many ended (code rule ignores rollouts with none).
+        bound: ``[]`` the designed upper bound alpha3_bar.
+        rule: static, ``"thesis"`` or ``"code"``.
+
+    Returns:
+        ``(alpha3, running_max)``.
+    """
+    if rule == "thesis":
+        factor = jnp.where(rollout_safety_sum > 0, 1.5, 1.01)
+        return jnp.minimum(factor * alpha3, bound), running_max
+    new_max = (episodes_ended > 0) & (episode_safety_cost > running_max)
+    alpha3 = jnp.where(new_max, jnp.minimum(1.5 * alpha3, bound), alpha3)
+    running_max = jnp.where(new_max, episode_safety_cost, running_max)
+    return jnp.minimum(1.01 * alpha3, bound), running_max
+
+
+def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3):
+    """Batch mean of ``r(theta) sg[L(s')] - sg[L(s)] + alpha3 b`` (thesis eq. 4-12).
+
+    Args: ``r, lyap, lyap_next, safety_cost`` ``[B]``; ``alpha3`` ``[]``. Returns ``[]``.
+    """
+    sg = jax.lax.stop_gradient
+    return jnp.mean(r * sg(lyap_next) - sg(lyap) + alpha3 * safety_cost)
+
+
+def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
+    """LPPO agent; see the module docstring for every choice."""
+    cfg = config or Config()
+    act_name = cfg.activation
+
+    def lyap(params, obs):
+        if cfg.lyapunov_net == "separate":
+            return common.value_apply(params["lyapunov"], obs, act_name)
+        h = common.policy_features(params["policy"], obs, act_name)
+        return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
+
+    def init_params(key):
+        if cfg.lyapunov_net == "separate":
+            return {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
+        return {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
+
+    def init_duals():
+        return {
+            "lagrange_multiplier": cfg.lagrange_init,
+            "alpha3": cfg.alpha3_init if cfg.alpha3_adaptive else cfg.alpha3_max,
+            "alpha3_running_max": 0.0,
+        }
+
+    def prepare(state, rollout, batch):
+        tr, hp = rollout.transitions, state.hparams
+        l_s = lyap(state.params, batch["obs"])
+        if cfg.lyapunov_target == "cost":
+            target = tr.safety_cost
+        else:
+            l_next = lyap(state.params, batch["next_obs"])
+            _, target = gae_batch(
+                tr.safety_cost, l_s, l_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda
+            )
+        return {"lyap_old": l_s, "lyap_target": target}
+
+    def loss(params, mb, state, r):
+        hp, duals = state.hparams, state.duals
+        l_s, l_next = lyap(params, mb["obs"]), lyap(params, mb["next_obs"])
+        l_loss = ppo_loss.value_loss(
+            l_s, mb["lyap_old"], mb["lyap_target"], hp.clip_eps, cfg.clip_lyapunov_loss
+        )
+        delta = lyapunov_delta(r, l_s, l_next, mb["safety_cost"], duals["alpha3"])
+        total = jax.lax.stop_gradient(duals["lagrange_multiplier"]) * delta
+        total = total + hp.lyapunov_coef * l_loss
+        return total, {M.LYAPUNOV_LOSS: l_loss, M.LYAPUNOV_DELTA: delta}
+
+    def post_update(state, batch, rollout):
+        hp, duals = state.hparams, state.duals
+        mean, log_std = common.policy_apply(state.params["policy"], batch["obs"], act_name)
+        r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
+        l_s, l_next = lyap(state.params, batch["obs"]), lyap(state.params, batch["next_obs"])
+        delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], duals["alpha3"])
+        lam = jnp.maximum(0.0, duals["lagrange_multiplier"] + hp.lagrange_lr * delta)
+        alpha3, run_max = duals["alpha3"], duals["alpha3_running_max"]
+        if cfg.alpha3_adaptive:
+            alpha3, run_max = alpha3_update(
+                alpha3,
+                run_max,
+                jnp.sum(rollout.transitions.safety_cost),
+                rollout.episode_safety_cost,
+                rollout.episodes_ended,
+                hp.alpha3_max,
+                cfg.alpha3_rule,
+            )
+        new = {"lagrange_multiplier": lam, "alpha3": alpha3, "alpha3_running_max": run_max}
+        metrics = {M.LAGRANGE_MULTIPLIER: lam, M.ALPHA3: alpha3}
+        return new, metrics
+
+    hooks = ppo.Hooks(
+        init_params=init_params,
+        init_duals=init_duals,
+        prepare=prepare,
+        loss=loss,
+        post_update=post_update,
+    )
+    return ppo.make_family(obs_size, action_size, cfg, hooks)
