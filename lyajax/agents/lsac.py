@@ -258,7 +258,7 @@ def init_state(key, obs_size, action_size, cfg, hp, tx) -> SafeSACState:
 
 
 def reward_sac_terms(cfg, params, st: SafeSACState, key, tr, a_next, logp_next):
-    """Reward-SAC part shared by LSAC/SSAC: (Q loss, actor SAC loss, log pi [B], alpha).
+    """Reward-SAC part of LSAC/SSAC: (Q loss, actor SAC loss, a~ [B, act], log pi [B], alpha).
 
     eqs. (4-8)/(4-9) for Q (a' = ``a_next`` from the target actor) and the first line of
     eq. (4-3) for the actor (Q frozen).
@@ -273,7 +273,7 @@ def reward_sac_terms(cfg, params, st: SafeSACState, key, tr, a_next, logp_next):
     sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
     a_pi, logp = sample(jax.random.split(key, tr.obs.shape[0]), actor, tr.obs, cfg.activation)
     q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi)
-    return q_loss, S.actor_loss(logp, q_pi, alpha, "reward"), logp, alpha
+    return q_loss, S.actor_loss(logp, q_pi, alpha, "reward"), a_pi, logp, alpha
 
 
 def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
@@ -297,7 +297,9 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     k_targ, k_pi, k_edge = jax.random.split(key, 3)
     a_next, logp_next = sample(jax.random.split(k_targ, tr.obs.shape[0]), st.target_actor,
                                tr.next_obs, act_fn)  # fmt: skip
-    q_loss, sac_loss, logp, alpha = reward_sac_terms(cfg, params, st, k_pi, tr, a_next, logp_next)
+    q_loss, sac_loss, _, logp, alpha = reward_sac_terms(
+        cfg, params, st, k_pi, tr, a_next, logp_next
+    )
     next_l = None
     if cfg.lyapunov == "value":
         next_l = l_batch(st.target_safety_critic, tr.next_obs, a_next)

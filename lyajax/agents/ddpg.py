@@ -1,0 +1,213 @@
+"""DDPG: deterministic actor, one Q critic, Gaussian exploration, targets (thesis §4-1).
+
+The thesis names DDPG [26] as the base of LDDPG (Algorithm 1, :mod:`lyajax.agents.lddpg`)
+and gives no DDPG hyperparameters; the defaults follow the original code (notes §1.9).
+
+- Actor mu(s): MLP ``actor_hidden`` with ``activation`` and a tanh output, so actions lie
+  in [-1, 1] (GLC ``SRDDPG_V8``; HAN's ``SDDPG_V8`` has a linear output and applies tanh only
+  at evaluation - not reproduced).
+- Exploration (Algorithm 1 "Sample a_t from mu(s) + eps"): ``clip(mu(s) + noise_std N(0, I),
+  -1, 1)``. ``noise_std`` = 0.1 (GLC code, in the thesis repo); HAN's DDPG baseline uses
+  1.0 in the same normalised units (``noise_std=1.0``). ``act(deterministic=True)`` = mu(s).
+- One critic Q(s, a) (MLP on concat(s, a), linear output; notes §1.9 HAN; GLC's twin Qs
+  are not used), target (Algorithm 1) ``signal + gamma (1 - terminated) Q'(s', mu'(s'))``
+  with the target actor mu' and target critic Q'; loss ``1/2 MSE`` (Algorithm 1 writes the
+  mean squared TD error; the 1/2 only scales the step).
+- ``objective`` as SAC's: ``"reward"`` maximises r (actor loss ``-mean Q(s, mu(s))``,
+  Algorithm 1's ``grad (1/N sum Q(s_i, mu(s_i)))`` ascent) or ``"cost"`` minimises c (actor
+  loss ``+mean Q``, HAN ``SDDPG_V8`` for cost tasks).
+- One gradient step computes critic and actor losses from the same pre-update parameters
+  (as the SAC family, notes §1.0), then Polyak targets of actor and critic with tau.
+  Only ``terminated`` stops bootstrapping (the code's truncation-as-terminal is not kept).
+
+Defaults (notes §1.9): actor 256-128 relu, critic 256-256 relu, lr 3e-4 / 3e-4, gamma 0.99,
+tau 0.005 (thesis tables' value; the code's), noise 0.1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import nets, optim
+from lyajax.agents import common as C
+from lyajax.losses import sac as S
+from lyajax.losses.returns import td_target
+from lyajax.train import metrics as M
+from lyajax.train.config import check_choice, check_range
+from lyajax.types import Agent, OffPolicyBatch
+
+FAMILY = "off_policy"
+Q_VALUE = "train/q_value"
+
+
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars (DESIGN.md §4)."""
+
+    lr_actor: jax.Array
+    lr_critic: jax.Array
+    gamma: jax.Array
+    tau: jax.Array
+    noise_std: jax.Array
+
+
+def check_widths(owner: str, field: str, widths: Sequence[int]) -> None:
+    """``ValueError`` unless ``widths`` is a non-empty tuple of ints >= 1."""
+    if not widths or any(int(h) < 1 for h in widths):
+        raise ValueError(f"{owner}.{field} = {widths!r} must be non-empty widths >= 1")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Config:
+    """DDPG settings (module docstring; notes §1.9).
+
+    Attributes:
+        objective: ``"reward"`` (maximise r) or ``"cost"`` (minimise c).
+        activation: hidden activation (code: relu).
+        actor_hidden: actor widths (code: 256-128).
+        critic_hidden: Q widths (HAN code: 256-256).
+        lr_actor: actor lr (code: 3e-4).
+        lr_critic: critic lr (code: 3e-4).
+        gamma: discount (code: 0.99).
+        tau: target smoothing (0.005).
+        noise_std: std of the Gaussian exploration noise in [-1, 1] units (GLC: 0.1).
+    """
+
+    objective: str = "cost"
+    activation: str = "relu"
+    actor_hidden: tuple[int, ...] = (256, 128)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    lr_actor: float = 3e-4
+    lr_critic: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    noise_std: float = 0.1
+
+    def __post_init__(self):
+        validate_ddpg(self, "DDPGConfig")
+
+    def hparams(self, action_size: int | None = None) -> Hparams:
+        """The sweepable part as float32 scalars (``action_size`` unused, API symmetry)."""
+        del action_size
+        f = lambda x: jnp.asarray(x, jnp.float32)
+        return Hparams(
+            f(self.lr_actor), f(self.lr_critic), f(self.gamma), f(self.tau), f(self.noise_std)
+        )
+
+
+def validate_ddpg(cfg: Any, owner: str) -> None:
+    """Checks shared by the DDPG and LDDPG configs."""
+    check_choice(owner, "objective", cfg.objective, S.OBJECTIVES)
+    check_choice(owner, "activation", cfg.activation, ("relu", "tanh", "elu"))
+    for f in ("lr_actor", "lr_critic"):
+        check_range(owner, f, getattr(cfg, f), 0.0, 1.0)
+    check_range(owner, "gamma", cfg.gamma, 0.0, 1.0, hi_open=True)
+    check_range(owner, "tau", cfg.tau, 0.0, 1.0, lo_open=True)
+    check_range(owner, "noise_std", cfg.noise_std, 0.0, None)
+    check_widths(owner, "actor_hidden", cfg.actor_hidden)
+    check_widths(owner, "critic_hidden", cfg.critic_hidden)
+
+
+def default_config(env_name: str, *, source: str = "code", objective: str | None = None):
+    """Defaults for ``env_name``; ``objective`` defaults to reward on ``-safe`` envs, else cost.
+
+    ``source="code"`` (default: the thesis gives no DDPG table) is GLC's noise 0.1;
+    ``source="han"`` is HAN's cost-DDPG noise 1.0 (notes §1.9).
+    """
+    check_choice("ddpg.default_config", "source", source, ("code", "han"))
+    obj = objective or ("reward" if env_name.endswith("-safe") else "cost")
+    return Config(objective=obj, noise_std=1.0 if source == "han" else 0.1)
+
+
+class DDPGState(NamedTuple):
+    actor: Any
+    critic: Any
+    target_actor: Any
+    target_critic: Any
+    opt_actor: Any
+    opt_critic: Any
+    hparams: Hparams
+
+
+def actor_init(key, obs_size: int, action_size: int, hidden: Sequence[int]) -> list:
+    """Deterministic actor layers ``[obs, *hidden, act]`` (tanh output at apply)."""
+    return nets.mlp_init(key, [obs_size, *hidden, action_size])
+
+
+def actor_apply(params: list, obs: jax.Array, activation: str) -> jax.Array:
+    """``[act]`` mu(s) in [-1, 1] for one observation."""
+    return nets.mlp_apply(params, obs, activation, final_act="tanh")
+
+
+def make_act(activation: str):
+    """``act(key, state, obs, deterministic=False)``: mu(s), or clipped mu(s) + noise."""
+
+    def act(key, state, obs, deterministic=False):
+        mu = actor_apply(state.actor, obs, activation)
+        if deterministic:
+            return mu, {}
+        noise = state.hparams.noise_std * jax.random.normal(key, mu.shape, mu.dtype)
+        return jnp.clip(mu + noise, -1.0, 1.0), {}
+
+    return act
+
+
+def critic_actor_terms(cfg: Any, actor, critic, st: Any, tr) -> tuple:
+    """DDPG losses on the main batch (Algorithm 1): ``(q_loss, q_pi_loss, mu'(s'), q_pi)``.
+
+    ``q_pi_loss`` is ``-mean Q(s, mu(s))`` (reward) or ``+mean Q`` (cost), critic frozen;
+    ``mu'(s')`` ``[B, act]`` is returned for the Lyapunov target of LDDPG.
+    """
+    q_batch = C.batched(C.q_apply, cfg.activation)
+    mu_batch = jax.vmap(actor_apply, in_axes=(None, 0, None))
+    signal = tr.cost if cfg.objective == "cost" else tr.reward
+    a_next = mu_batch(st.target_actor, tr.next_obs, cfg.activation)
+    next_q = q_batch(st.target_critic, tr.next_obs, a_next)[:, 0]
+    target = td_target(signal, tr.terminated, next_q, st.hparams.gamma)
+    q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
+    q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, mu_batch(actor, tr.obs, cfg.activation))
+    sign = 1.0 if cfg.objective == "cost" else -1.0
+    return q_loss, sign * jnp.mean(q_pi[:, 0]), a_next, jnp.mean(q_pi)
+
+
+def losses(cfg: Config, params, st: DDPGState, batch: OffPolicyBatch):
+    """Sum of the DDPG losses (the two touch disjoint parameters) and metrics."""
+    actor, critic = params
+    q_loss, pi_loss, _, q_pi = critic_actor_terms(cfg, actor, critic, st, batch.main)
+    aux = {M.CRITIC_LOSS: q_loss, M.ACTOR_LOSS: pi_loss, Q_VALUE: q_pi}
+    return q_loss + pi_loss, aux
+
+
+def make(obs_size: int, action_size: int, config: Config) -> Agent:
+    """Build the DDPG agent (conventions: :mod:`lyajax.train.off_policy`)."""
+    cfg = config
+    tx = optim.adam()
+
+    def init(key, hparams: Hparams | None = None) -> DDPGState:
+        hp = cfg.hparams(action_size) if hparams is None else hparams
+        k_a, k_q = jax.random.split(key)
+        actor = actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
+        critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden, num=1)
+        return DDPGState(actor, critic, actor, critic, tx.init(actor), tx.init(critic), hp)
+
+    def update(key, st: DDPGState, batch: OffPolicyBatch, lr_scale=1.0):
+        del key  # deterministic update (no sampling)
+        grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(
+            (st.actor, st.critic)
+        )
+        hp = st.hparams
+        actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
+        critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1],
+                                    hp.lr_critic * lr_scale)  # fmt: skip
+        st = st._replace(
+            actor=actor, critic=critic, opt_actor=opt_a, opt_critic=opt_q,
+            target_actor=C.soft_update(st.target_actor, actor, hp.tau),
+            target_critic=C.soft_update(st.target_critic, critic, hp.tau),
+        )  # fmt: skip
+        return st, aux
+
+    return Agent(init=init, act=make_act(cfg.activation), update=update)

@@ -1,0 +1,217 @@
+"""SSAC, Lagrangian safe SAC with a safety Q function (thesis §4-3, eqs. 4-14, 4-15).
+
+The CMDP baseline of the thesis. Per gradient step (same batch, same pre-update
+parameters, as :mod:`lyajax.agents.lsac`, whose state, reward-SAC terms and update step it
+shares):
+
+- twin reward critics: eqs. (4-8)/(4-9), min of the twins (:mod:`lyajax.losses.sac`);
+- the safety critic Q_c(s, a): ``1/2 MSE`` to ``b + gamma_s (1 - terminated) Q_c'(s', a')``,
+  a' from the target actor, with ``safety_gamma`` gamma_s (notes §1.5);
+- the actor, eq. (4-15): ``mean[alpha log pi(a~|s) - min_i Q_i(s, a~)] + lambda Delta`` with
+  ``Delta = mean[Q_c(s, a~) - d_bar]`` on the MAIN batch (no edge buffer), a~ ~ pi(.|s) the
+  same reparameterised sample (eq. 4-15 writes Q_c(s, a); the code differentiates through
+  the policy sample, notes §1.5, which is what gives the constraint a policy gradient);
+- lambda: eq. (4-7) form with this Delta ("updated in the same way as (4-6) and (4-7)",
+  §4-3), in log space, projected to [lagrange_min, lagrange_max] after every step (no
+  wind-up, :mod:`lyajax.losses.lagrangian`);
+- alpha: eq. (4-6).
+
+Choices (thesis default vs code, DESIGN.md §2):
+- threshold d_bar = 0 (thesis §3-1: the safety threshold "we select to be zero"); the code
+  uses 0.5 (notes §1.5): ``threshold=0.5``. With d_bar = 0 and Q_c >= 0, Delta >= 0 and
+  lambda rises to its clip;
+- gamma_s = 0.5 (code ``safety_gamma``, notes §1.5; the thesis does not give the discount
+  of D(tau) in eq. 4-14): ``safety_gamma=0.99`` discounts like the reward;
+- lambda0 = 1, clip (0, 50) (code, notes §1.5; thesis silent);
+- everything else as LSAC (notes §1.5): Table 5-2 learning rates and target entropy, tanh
+  256-256 (§5-3-2; code relu), gamma 0.99, tau 0.005, alpha0 1, lambda/alpha lr = actor lr.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lyajax import optim
+from lyajax.agents import common as C
+from lyajax.agents import lsac as LS
+from lyajax.losses import lagrangian as LG
+from lyajax.losses import lyapunov as LY
+from lyajax.losses.returns import td_target
+from lyajax.train import metrics as M
+from lyajax.train.config import check_range
+from lyajax.types import Agent, OffPolicyBatch
+
+FAMILY = "off_policy"
+SAFETY_COST_LOSS = "train/safety_critic_loss"
+SAFETY_VALUE = "train/safety_value"
+
+
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars (DESIGN.md §4)."""
+
+    lr_actor: jax.Array
+    lr_critic: jax.Array
+    lr_safety: jax.Array
+    lr_lagrange: jax.Array
+    lr_alpha: jax.Array
+    gamma: jax.Array
+    safety_gamma: jax.Array
+    tau: jax.Array
+    threshold: jax.Array
+    target_entropy: jax.Array
+    alpha_init: jax.Array
+    lagrange_init: jax.Array
+    lagrange_min: jax.Array
+    lagrange_max: jax.Array
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Config:
+    """SSAC settings (module docstring; defaults: Table 5-2 CartPole column, notes §1.5).
+
+    Attributes:
+        activation: hidden activation (§5-3-2: tanh; code: relu).
+        actor_hidden: actor widths (§5-3-2: 256-256).
+        critic_hidden: twin Q widths (256-256).
+        safety_hidden: Q_c widths (256-256, linear output).
+        lr_actor: actor lr (Table 5-2: 1e-4).
+        lr_critic: Q lr (3e-4).
+        lr_safety: Q_c lr (code: the critic lr 3e-4).
+        lr_lagrange: lambda lr (code: the actor lr 1e-4).
+        lr_alpha: alpha lr (code: the actor lr 1e-4).
+        decay_lagrange_lr: decay lambda's lr with the others (code: yes).
+        gamma: reward discount (0.99).
+        safety_gamma: discount gamma_s of Q_c (code: 0.5).
+        tau: target smoothing (0.005).
+        threshold: d_bar of eq. (4-15) (thesis §3-1: 0; code: 0.5).
+        target_entropy: H_t (Table 5-2 CartPole: -1); ``None`` = -dim(A).
+        alpha_init: alpha0 (code: 1).
+        lagrange_init: lambda0 (code: 1).
+        lagrange_min: lower clip of lambda (code: 0).
+        lagrange_max: upper clip of lambda (code: 50).
+    """
+
+    activation: str = "tanh"
+    actor_hidden: tuple[int, ...] = (256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    safety_hidden: tuple[int, ...] = (256, 256)
+    lr_actor: float = 1e-4
+    lr_critic: float = 3e-4
+    lr_safety: float = 3e-4
+    lr_lagrange: float = 1e-4
+    lr_alpha: float = 1e-4
+    decay_lagrange_lr: bool = True
+    gamma: float = 0.99
+    safety_gamma: float = 0.5
+    tau: float = 0.005
+    threshold: float = 0.0
+    target_entropy: float | None = -1.0
+    alpha_init: float = 1.0
+    lagrange_init: float = 1.0
+    lagrange_min: float = 0.0
+    lagrange_max: float = 50.0
+
+    head = "linear"  # Q_c has a linear output (class constant, read by lsac.init_state)
+    lyapunov_features = 1
+
+    def __post_init__(self):
+        o = "SSACConfig"
+        lrs = ("lr_actor", "lr_critic", "lr_safety", "lr_lagrange", "lr_alpha")
+        LS._check_common(o, self, lrs)
+        check_range(o, "safety_gamma", self.safety_gamma, 0.0, 1.0, hi_open=True)
+        check_range(o, "threshold", self.threshold, 0.0, None)
+
+    def hparams(self, action_size: int | None = None) -> Hparams:
+        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
+        vals = (
+            self.lr_actor, self.lr_critic, self.lr_safety, self.lr_lagrange, self.lr_alpha,
+            self.gamma, self.safety_gamma, self.tau, self.threshold,
+            LS._entropy(self, "SSACConfig", action_size), self.alpha_init, self.lagrange_init,
+            self.lagrange_min, self.lagrange_max,
+        )  # fmt: skip
+        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+
+
+def default_config(env_name: str, *, source: str = "thesis") -> Config:
+    """Defaults for ``env_name``: Table 5-2's target entropy (as LSAC, notes §1.5).
+
+    ``source="code"``: the GLC code (relu, threshold 0.5, H_t = -dim(A); notes §1.5).
+    """
+    if source not in ("thesis", "code"):
+        raise ValueError(f"ssac.default_config.source = {source!r}; allowed: thesis, code")
+    row = next((v for k, v in LS.TABLE_5_2.items() if k in env_name), None)
+    if source == "code":
+        return Config(activation="relu", threshold=0.5, target_entropy=None)
+    return Config(target_entropy=row[1] if row else None)
+
+
+def default_train_config(env_name: str):
+    """Loop settings of the code (notes §1.0/§1.5): k = 100, m = 50, no edge buffer."""
+    from lyajax.train.off_policy import OffPolicyConfig
+
+    return OffPolicyConfig(total_steps=600_000 if "cartpole" in env_name else 1_000_000)
+
+
+def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch):
+    """Sum of the SSAC losses and the metrics (module docstring); pure, for tests too.
+
+    Args:
+        cfg: the config.
+        params: ``(actor, critic, safety_critic, log_alpha, log_lagrange)``.
+        st: the agent state (targets, hparams).
+        key: PRNG key.
+        batch: only ``batch.main`` ``[B]`` is used.
+
+    Returns:
+        ``(total, aux)`` as :func:`lyajax.agents.lsac.losses`.
+    """
+    _, _, qc, log_alpha, log_lag = params
+    hp, tr, act_fn = st.hparams, batch.main, cfg.activation
+    qc_batch = C.batched(C.lyapunov_apply, act_fn, "linear")
+    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
+    k_targ, k_pi = jax.random.split(key)
+    a_next, logp_next = sample(jax.random.split(k_targ, tr.obs.shape[0]), st.target_actor,
+                               tr.next_obs, act_fn)  # fmt: skip
+    q_loss, sac_loss, a_pi, logp, alpha = LS.reward_sac_terms(
+        cfg, params, st, k_pi, tr, a_next, logp_next
+    )
+    next_qc = qc_batch(st.target_safety_critic, tr.next_obs, a_next)
+    qc_target = td_target(tr.safety_cost, tr.terminated, next_qc, hp.safety_gamma)
+    qc_loss = LY.lyapunov_critic_loss(qc_batch(qc, tr.obs, tr.action), qc_target)
+    qc_pi = qc_batch(jax.lax.stop_gradient(qc), tr.obs, a_pi)
+    delta = jnp.mean(qc_pi - hp.threshold)
+    lam = jnp.exp(log_lag)
+    pi_loss = sac_loss + jax.lax.stop_gradient(lam) * delta
+    lag_loss = LG.lagrange_loss(log_lag, delta)
+    t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
+    aux = {
+        M.CRITIC_LOSS: q_loss, SAFETY_COST_LOSS: qc_loss, M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss, M.ALPHA_LOSS: t_loss, SAFETY_VALUE: jnp.mean(qc_pi),
+        M.LAGRANGE_MULTIPLIER: lam, M.ALPHA: alpha, M.ENTROPY: -jnp.mean(logp),
+    }  # fmt: skip
+    return q_loss + qc_loss + pi_loss + lag_loss + t_loss, aux
+
+
+def make(obs_size: int, action_size: int, config: Config) -> Agent:
+    """Build the SSAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
+    cfg = config
+    tx = optim.adam()
+
+    def init(key, hparams: Hparams | None = None) -> LS.SafeSACState:
+        hp = cfg.hparams(action_size) if hparams is None else hparams
+        return LS.init_state(key, obs_size, action_size, cfg, hp, tx)
+
+    def update(key, st: LS.SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
+        grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(
+            LS.params_of(st)
+        )
+        ready = jnp.ones((), bool)
+        st = LS.apply_grads(tx, st, grads, lr_scale, st.hparams.lr_safety, cfg.decay_lagrange_lr,
+                            ready)  # fmt: skip
+        return st, aux
+
+    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
