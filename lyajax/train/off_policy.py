@@ -109,12 +109,12 @@ class OffPolicyConfig:
                 f"{_OWNER}.steps_per_iter = {self.steps_per_iter} must be a multiple of "
                 f"num_envs = {self.num_envs}"
             )
-        check_range(_OWNER, "batch_size", self.batch_size, 1, self.capacity)
         if self.total_steps < self.steps_per_eval:
             raise ValueError(
                 f"{_OWNER}.total_steps = {self.total_steps} is below one evaluation chunk "
                 f"({self.steps_per_eval} env steps); allowed: >= {self.steps_per_eval}"
             )
+        check_range(_OWNER, "batch_size", self.batch_size, 1, self.capacity)
         if self.edge_buffer_size:
             check_range(_OWNER, "edge_buffer_size", self.edge_buffer_size, self.num_envs)
             check_range(_OWNER, "edge_batch_size", self.edge_batch_size, 1, self.edge_buffer_size)
@@ -250,6 +250,7 @@ def make_train(
 
     def iteration(carry: OffPolicyCarry, _):
         key, k_col, k_upd = jax.random.split(carry.key, 3)
+        steps_before = carry.env_steps.astype(jnp.float32)
         carry = carry._replace(key=key)
         carry, step_stats = jax.lax.scan(
             collect_step, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
@@ -257,7 +258,8 @@ def make_train(
         ready = (carry.env_steps >= cfg.warmup_steps) & (carry.buffer.rows >= max(cfg.horizon, 1))
         lr_scale = jnp.float32(1.0)
         if cfg.lr_decay:
-            lr_scale = jnp.clip(1.0 - carry.env_steps.astype(jnp.float32) / cfg.budget, 0.0, 1.0)
+            # lr0 (1 - steps/budget) with the steps taken before this iteration (notes §1.0)
+            lr_scale = jnp.clip(1.0 - steps_before / cfg.budget, 0.0, 1.0)
 
         def grad_step(agent_state, k):
             k_batch, k_agent = jax.random.split(k)
