@@ -172,7 +172,7 @@ def minibatch_sgd(
     def minibatch_step(carry, mb):
         p, o = carry
         (_, metrics), grads = grad_fn(p, mb)
-        metrics = dict(metrics, **{"train/grad_norm": optax.global_norm(grads)})
+        metrics = dict(metrics, **{"train/grad_norm": _global_norm(grads)})
         p, o = optim.apply(tx, o, p, grads, lr)
         return (p, o), metrics
 
@@ -187,6 +187,10 @@ def minibatch_sgd(
         epoch, (params, opt_state), jax.random.split(key, num_epochs)
     )
     return params, opt_state, jax.tree.map(jnp.mean, metrics)
+
+
+def _global_norm(tree: Any) -> jax.Array:
+    return jnp.sqrt(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))
 
 
 def flatten_time_env(tree: Any) -> Any:
