@@ -25,8 +25,9 @@ linearised at theta_old as ``c + b_vec^T x <= 0`` with ``c = mean(L(s') - L(s) +
   ``b`` (thesis Table 5-1's LPPO choice for Point-Circle).
 - Adaptive alpha3 (``alpha3_rule``), starting at 1e-9 and capped at ``alpha3_max = 0.2``
   (notes §1.8; thesis Table 5-1 footnote gives the same cap): ``"thesis"`` eq. (4-13):
-  ``alpha3 <- min(1.5 alpha3, cap)`` if the episodes that ended in the rollout had any
-  safety cost (``Rollout.episode_safety_cost > 0``), else ``min(1.01 alpha3, cap)``;
+  ``alpha3 <- min(1.5 alpha3, cap)`` if the rollout's trajectories had any safety cost
+  (``sum_tau b > 0`` over the whole rollout, unfinished paths included, as LPPO), else
+  ``min(1.01 alpha3, cap)``;
   ``"code"``: the 1.5 factor when the current, UNFINISHED path of any env has a positive
   safety cost (notes §1.8). The constraint uses alpha3 before its update (Algorithm 4 order).
 - ``train/lagrange_multiplier`` is the CPO dual nu of the decrease constraint.
@@ -41,7 +42,7 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import optim
-from lyajax.agents import cpo
+from lyajax.agents import cpo, lppo
 from lyajax.losses.gae import gae_batch
 from lyajax.losses.returns import horizon_sum
 from lyajax.train import metrics as M
@@ -106,9 +107,16 @@ default_trainer_config = cpo.default_trainer_config
 
 
 def next_alpha3(alpha3: jax.Array, had_safety_cost: jax.Array, alpha3_max: jax.Array):
-    """Thesis eq. (4-13): ``min(1.5 alpha3, cap)`` if safety cost was seen, else 1.01x, capped."""
-    factor = jnp.where(had_safety_cost, 1.5, 1.01)
-    return jnp.minimum(factor * alpha3, alpha3_max).astype(jnp.float32)
+    """Thesis eq. (4-13): ``min(1.5 alpha3, cap)`` if safety cost was seen, else 1.01x, capped.
+
+    The LPPO implementation (:func:`lyajax.agents.lppo.alpha3_update`, thesis rule) with the
+    trigger given as a bool.
+    """
+    seen = jnp.asarray(had_safety_cost, jnp.float32)
+    zero = jnp.float32(0.0)
+    return lppo.alpha3_update(alpha3, zero, seen, zero, zero, alpha3_max, "thesis")[0].astype(
+        jnp.float32
+    )
 
 
 def unfinished_path_cost(safety_cost: jax.Array, done: jax.Array) -> jax.Array:
@@ -178,7 +186,7 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
         )
         trs = rollout.transitions
         if config.alpha3_rule == "thesis":
-            seen = rollout.episode_safety_cost > 0
+            seen = jnp.sum(trs.safety_cost) > 0
         else:
             seen = unfinished_path_cost(trs.safety_cost, jnp.maximum(trs.terminated, trs.truncated))
         alpha3 = next_alpha3(state.duals["alpha3"], seen, state.hparams.alpha3_max)

@@ -1,16 +1,16 @@
-"""CPO / LCPO agents: config validation, the alpha3 schedule, one policy step, a smoke run."""
+"""CPO / LCPO agents: config validation, the alpha3 schedule, one policy step.
+
+Smoke and learning runs through the on-policy trainer: ``test_learning_cpo.py``.
+"""
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import pytest
 
-from envs_jax.registry import make as make_env
 from lyajax import algos
 from lyajax.agents import cpo, lcpo
 from lyajax.agents import onpolicy_common as opc
 from lyajax.losses import trust_region as tr
-from lyajax.train.on_policy import OnPolicyConfig, make_train
 
 # --- configs -----------------------------------------------------------------------
 
@@ -69,6 +69,44 @@ def test_unfinished_path_signal():
     assert not bool(lcpo.unfinished_path_cost(b2, done))
 
 
+def _synthetic_rollout(safety_cost):
+    from lyajax.types import Rollout, Transition
+
+    t_len, n, obs_size, act_size = 3, 2, 4, 2
+    obs = jax.random.normal(jax.random.key(0), (t_len, n, obs_size))
+    z = jnp.zeros((t_len, n))
+    trs = Transition(
+        obs=obs,
+        action=jnp.zeros((t_len, n, act_size)),
+        reward=z + 1.0,
+        cost=z,
+        safety_cost=z + safety_cost,
+        next_obs=obs + 0.1,
+        terminated=z,
+        truncated=z,
+    )
+    extras = {
+        "log_prob": z,
+        "mean": jnp.zeros((t_len, n, act_size)),
+        "log_std": jnp.zeros((t_len, n, act_size)),
+    }
+    return Rollout(trs, extras, obs[-1], jnp.float32(0.0), jnp.float32(0.0))
+
+
+def test_lcpo_update_applies_the_alpha3_rule():
+    agent = lcpo.make(4, 2, lcpo.Config())
+    state = agent.init(jax.random.key(1))
+    update = jax.jit(agent.update)
+    a0 = float(state.duals["alpha3"])
+    assert a0 == pytest.approx(1e-9)
+    unsafe, _ = update(jax.random.key(2), state, _synthetic_rollout(0.5), jnp.float32(1.0))
+    safe, metrics = update(jax.random.key(2), state, _synthetic_rollout(0.0), jnp.float32(1.0))
+    assert float(unsafe.duals["alpha3"]) == pytest.approx(1.5 * a0, rel=1e-5)
+    assert float(safe.duals["alpha3"]) == pytest.approx(1.01 * a0, rel=1e-5)
+    assert float(metrics["train/alpha3"]) == pytest.approx(a0)  # constraint used the old value
+    assert float(unsafe.duals["lagrange_multiplier"]) >= 0.0
+
+
 # --- one policy step on a synthetic batch ------------------------------------------
 
 
@@ -118,52 +156,17 @@ def test_policy_step_respects_kl_and_constraint(step_fn, c):
         assert int(metrics["train/cpo_case"]) == tr.CASE_INFEASIBLE
 
 
-# --- smoke runs through the on-policy trainer ---------------------------------------
-
-
-def _trainer(module, **cfg):
-    env, params = make_env("point-circle")
-    agent = module.make(env.obs_size, env.action_size, module.Config(**cfg))
-    tc = OnPolicyConfig(
-        num_envs=4, unroll_length=65, total_steps=4 * 65 * 4, eval_every=4 * 65 * 2, eval_episodes=2
-    )
-    return make_train(env, params, agent, tc)
-
-
-@pytest.fixture(scope="module", params=["cpo", "lcpo"])
-def smoke(request):
-    module = cpo if request.param == "cpo" else lcpo
-    trainer = _trainer(module)
-    fn = jax.jit(trainer.train)
-    key = jax.random.key(7)
-    return request.param, fn, fn(key), key
-
-
-def test_smoke_training_metrics_are_finite(smoke):
-    name, _, (carry, metrics), _ = smoke
-    for k in (
-        "eval/return",
-        "eval/safety_cost",
-        "train/kl",
-        "train/lagrange_multiplier",
-        "train/value_loss",
-        "train/cpo_case",
-        "train/step_fraction",
-    ):
-        assert k in metrics and metrics[k].shape == (2,), k
-    for k, v in metrics.items():
-        assert np.all(np.isfinite(np.asarray(v))), k
-    assert np.all(np.asarray(metrics["train/kl"]) <= 0.01 + 1e-6)
-    if name == "lcpo":
-        assert "train/alpha3" in metrics and "train/lyapunov_loss" in metrics
-        a3 = np.asarray(carry.agent_state.duals["alpha3"])
-        assert 1e-9 < a3 <= 0.2  # 4 updates of eq. (4-13) from 1e-9
-    for leaf in jax.tree.leaves(carry.agent_state.params):
-        assert np.all(np.isfinite(np.asarray(leaf)))
-
-
-def test_smoke_same_key_same_result(smoke):
-    _, fn, (_, metrics), key = smoke
-    _, again = fn(key)
-    for k in metrics:
-        np.testing.assert_array_equal(np.asarray(metrics[k]), np.asarray(again[k]), err_msg=k)
+@pytest.mark.parametrize("estimator", ["thesis", "code"])
+def test_cpo_constraint_value_estimators(estimator):
+    config = cpo.Config(constraint_estimator=estimator, safety_threshold=2.0, gamma=0.9)
+    state = cpo.make(4, 2, config).init(jax.random.key(0))
+    rollout = _synthetic_rollout(0.5)  # [T=3, N=2], b = 0.5 everywhere
+    rollout = rollout._replace(episode_safety_cost=jnp.float32(1.2), episodes_ended=jnp.float32(2))
+    prep = cpo.prepare(state, rollout, config)
+    w, c, targets, _ = cpo.cpo_constraint(config)(state, rollout, prep)
+    if estimator == "thesis":  # c = mean(b) - (1 - gamma) d
+        assert float(c) == pytest.approx(0.5 - 0.1 * 2.0, rel=1e-5)
+    else:  # c = (S - d) / T_ep with T_ep = T*N / episodes = 3
+        assert float(c) == pytest.approx((1.2 - 2.0) / 3.0, rel=1e-5)
+    assert w.shape == (3, 2) and float(jnp.abs(jnp.mean(w))) < 1e-5  # centred A_c
+    assert targets.shape == (3, 2)
