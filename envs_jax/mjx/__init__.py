@@ -1,2 +1,33 @@
 """MuJoCo tasks on MJX (thesis §5-1-3, 5-1-4, 5-1-6). Registered lazily: mujoco is
-imported only when one of these envs is made."""
+imported only when one of these envs is made.
+
+Names: ``halfcheetah-safe``, ``halfcheetah-safe-fast``, ``halfcheetah-cost`` (half_cheetah.py),
+``ant-safe``, ``ant-safe-fast``, ``ant-cost`` (ant.py), ``fetch-reach`` (fetch_reach.py;
+needs the ``gymnasium-robotics`` package for its model). ``*-fast`` = the cheap solver
+variant (``envs_jax.mjx.base.SOLVERS``). Rendering: ``envs_jax.mjx.render``.
+"""
+
+from envs_jax.registry import register
+
+_NAMES = {
+    "halfcheetah-safe": ("half_cheetah", "HalfCheetah", {"task": "safe"}),
+    "halfcheetah-safe-fast": ("half_cheetah", "HalfCheetah", {"task": "safe", "solver": "fast"}),
+    "halfcheetah-cost": ("half_cheetah", "HalfCheetah", {"task": "cost"}),
+    "ant-safe": ("ant", "Ant", {"task": "safe"}),
+    "ant-safe-fast": ("ant", "Ant", {"task": "safe", "solver": "fast"}),
+    "ant-cost": ("ant", "Ant", {"task": "cost"}),
+    "fetch-reach": ("fetch_reach", "FetchReach", {}),
+}
+
+
+def _factory(module: str, cls: str, kwargs: dict):
+    def make():
+        import importlib
+
+        return getattr(importlib.import_module(f"envs_jax.mjx.{module}"), cls)(**kwargs)
+
+    return make
+
+
+for _name, (_module, _cls, _kwargs) in _NAMES.items():
+    register(_name, _factory(_module, _cls, _kwargs))

@@ -1,0 +1,213 @@
+"""Shared machinery of the MJX tasks: model loading, solver variants, stepping, NaN guard.
+
+Models are read at run time from the asset files of the *installed* gymnasium /
+gymnasium-robotics packages (never copied into this repository), compiled with CPU
+MuJoCo, optionally edited (solver options; Fetch's contact margins), and moved to the
+accelerator with ``mjx.put_model``. One env step is ``frame_skip`` calls of
+``mjx.step`` inside a ``lax.scan`` with the control held fixed, exactly like
+gymnasium's ``MujocoEnv.do_simulation`` (``mj_step(..., nstep=frame_skip)``).
+
+Solver variants (issue 5, "Solver settings"):
+
+* ``"xml"`` (default): the XML's own options, i.e. what CPU MuJoCo (and so
+  gymnasium) uses. For gymnasium's ``half_cheetah.xml`` and ``ant.xml`` that is
+  Newton, 100 iterations, 50 line-search steps, tolerance 1e-8.
+* ``"fast"``: Newton, 1 iteration, 4 line-search steps (brax's MJX ant setting).
+  Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_parity.py``.
+
+NaN policy (issue 5, "Bad input"): if a physics step produces a non-finite
+``qpos``/``qvel``/``qacc`` the new ``mjx.Data`` is discarded, the previous (finite)
+one is kept, the step is terminated and ``info["nan_state"]`` is 1 - NaNs never
+propagate into observations or the next step.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+#: Solver variants: ``None`` keeps the XML's options (= CPU MuJoCo).
+SOLVERS: dict[str, dict | None] = {
+    "xml": None,
+    "fast": {"solver": "NEWTON", "iterations": 1, "ls_iterations": 4},
+}
+
+
+class MissingPackageError(ImportError):
+    """An asset-providing package (gymnasium, gymnasium-robotics) is not installed."""
+
+
+def package_asset(package: str, pip_name: str, *parts: str) -> str:
+    """Absolute path of an asset file inside an installed package.
+
+    Args:
+        package: import name, e.g. ``"gymnasium_robotics"``.
+        pip_name: what to ``pip install`` if it is missing, e.g. ``"gymnasium-robotics"``.
+        *parts: path inside the package, e.g. ``"envs", "assets", "fetch", "reach.xml"``.
+
+    Raises:
+        MissingPackageError: the package is not installed (the message names it).
+        FileNotFoundError: the package is there but the file is not.
+    """
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise MissingPackageError(
+            f"this environment loads its MuJoCo model from the {pip_name!r} package, which is "
+            f"not installed: pip install {pip_name}"
+        )
+    path = os.path.join(list(spec.submodule_search_locations)[0], *parts)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{pip_name} is installed but has no asset {path}")
+    return path
+
+
+def load_model(
+    xml_path: str, solver: str = "xml", edit: Callable[[Any], None] | None = None
+) -> tuple[Any, Any]:
+    """Compile an MJCF file with CPU MuJoCo, apply edits, and ``mjx.put_model`` it.
+
+    Args:
+        xml_path: path of the MJCF file.
+        solver: a key of :data:`SOLVERS`.
+        edit: optional in-place edit of the ``mujoco.MjModel`` before ``put_model``.
+
+    Returns:
+        ``(mj_model, mjx_model)``: the (edited) CPU model and its MJX copy.
+
+    Raises:
+        ValueError: unknown solver variant.
+    """
+    import mujoco
+    from mujoco import mjx
+
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
+    mj_model = mujoco.MjModel.from_xml_path(xml_path)
+    opts = SOLVERS[solver]
+    if opts is not None:
+        mj_model.opt.solver = getattr(mujoco.mjtSolver, "mjSOL_" + opts["solver"])
+        mj_model.opt.iterations = opts["iterations"]
+        mj_model.opt.ls_iterations = opts["ls_iterations"]
+    if edit is not None:
+        edit(mj_model)
+    return mj_model, mjx.put_model(mj_model)
+
+
+class MjxTask:
+    """A loaded MJX model with the helpers every task needs.
+
+    Attributes:
+        mj_model: the CPU ``mujoco.MjModel`` (after edits), for rendering and references.
+        model: the ``mjx.Model``.
+        frame_skip: physics substeps per env step.
+        dt: env step length in seconds, ``frame_skip * opt.timestep``.
+        ctrl_low, ctrl_high: ``[nu]`` actuator control ranges (float32 numpy).
+    """
+
+    def __init__(
+        self,
+        xml_path: str,
+        frame_skip: int,
+        solver: str = "xml",
+        edit: Callable[[Any], None] | None = None,
+    ):
+        from mujoco import mjx
+
+        if frame_skip < 1:
+            raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
+        self.xml_path = xml_path
+        self.solver = solver
+        self.mj_model, self.model = load_model(xml_path, solver, edit)
+        self.frame_skip = int(frame_skip)
+        self.dt = float(self.mj_model.opt.timestep) * self.frame_skip
+        self.ctrl_low = np.asarray(self.mj_model.actuator_ctrlrange[:, 0], np.float32)
+        self.ctrl_high = np.asarray(self.mj_model.actuator_ctrlrange[:, 1], np.float32)
+        self._template = mjx.make_data(self.mj_model)
+
+    def body_id(self, name: str) -> int:
+        """Index of a body by name (raises ValueError if absent)."""
+        return self._id("mjOBJ_BODY", name)
+
+    def site_id(self, name: str) -> int:
+        """Index of a site by name (raises ValueError if absent)."""
+        return self._id("mjOBJ_SITE", name)
+
+    def joint_qposadr(self, name: str) -> int:
+        """qpos address of a joint by name."""
+        return int(self.mj_model.jnt_qposadr[self._id("mjOBJ_JOINT", name)])
+
+    def joint_dofadr(self, name: str) -> int:
+        """qvel address of a joint by name."""
+        return int(self.mj_model.jnt_dofadr[self._id("mjOBJ_JOINT", name)])
+
+    def _id(self, kind: str, name: str) -> int:
+        import mujoco
+
+        i = mujoco.mj_name2id(self.mj_model, getattr(mujoco.mjtObj, kind), name)
+        if i < 0:
+            raise ValueError(f"{self.xml_path}: no {kind[6:].lower()} named {name!r}")
+        return int(i)
+
+    def init_data(self, qpos, qvel, **fields) -> Any:
+        """An ``mjx.Data`` at ``(qpos, qvel)`` (plus e.g. ``mocap_pos``) after ``mjx.forward``.
+
+        Mirrors gymnasium's ``set_state`` (which calls ``mj_forward``): positions,
+        velocities and all derived kinematics are consistent; ``cfrc_ext`` is zero.
+        """
+        from mujoco import mjx
+
+        data = self._template.replace(
+            qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32), **fields
+        )
+        return mjx.forward(self.model, data)
+
+    def physics(self, data: Any, ctrl: jax.Array) -> Any:
+        """``frame_skip`` ``mjx.step`` calls with ``ctrl`` held (gymnasium ``do_simulation``)."""
+        from mujoco import mjx
+
+        data = data.replace(ctrl=ctrl.astype(jnp.float32))
+
+        def substep(d, _):
+            return mjx.step(self.model, d), None
+
+        data, _ = jax.lax.scan(substep, data, None, length=self.frame_skip)
+        return data
+
+    def rne_post(self, data: Any) -> Any:
+        """``mj_rnePostConstraint``: fills ``cfrc_ext`` (gymnasium calls it after stepping)."""
+        from mujoco import mjx
+
+        return mjx.rne_postconstraint(self.model, data)
+
+
+def guard_nan(prev: Any, new: Any) -> tuple[Any, jax.Array]:
+    """Keep ``prev`` if ``new`` has a non-finite qpos/qvel/qacc (module NaN policy).
+
+    Returns:
+        ``(data, is_nan)``; ``is_nan`` is a ``[]`` bool.
+    """
+    finite = (
+        jnp.all(jnp.isfinite(new.qpos))
+        & jnp.all(jnp.isfinite(new.qvel))
+        & jnp.all(jnp.isfinite(new.qacc))
+    )
+    data = jax.tree.map(lambda a, b: jnp.where(finite, b, a), prev, new)
+    return data, ~finite
+
+
+def site_linvel(task: MjxTask, data: Any, site: int) -> jax.Array:
+    """World-frame linear velocity ``[3]`` of a site (``mj_objectVelocity``, flg_local=0).
+
+    ``cvel`` holds ``[angular, linear]`` about the subtree com of the body's root; the
+    linear velocity at point p is ``v + w x (p - c)``.
+    """
+    body = int(task.mj_model.site_bodyid[site])
+    root = int(task.mj_model.body_rootid[body])
+    w, v = data.cvel[body, :3], data.cvel[body, 3:]
+    return v + jnp.cross(w, data.site_xpos[site] - data.subtree_com[root])

@@ -1,0 +1,226 @@
+"""FetchReach on MJX (thesis §5-1-6, eq. 5-11; notes §2.7).
+
+Model: gymnasium-robotics' own ``envs/assets/fetch/reach.xml`` (with its meshes), loaded
+from the installed ``gymnasium-robotics`` package at run time (a clear
+``MissingPackageError`` names the package when it is absent). Timestep 0.002 s,
+``n_substeps`` 20, so dt = 0.04 s (25 Hz), as gymnasium-robotics' ``FetchReach-v4``.
+
+Model changes (the smallest that lets ``mjx.put_model`` load it; platform notes):
+
+* ``geom_margin`` and ``geom_gap`` set to 0 (the XML has margin 1e-3 on some geoms; MJX
+  3.17 raises "(PLANE, MESH) margin/gap not implemented"). Nothing should touch anything
+  in a reach task, so this only shifts by 1 mm where contacts of the robot base with the
+  floor activate. ``tests/envs/mjx/test_mjx_fetch.py`` checks that the end effector
+  follows the same path as CPU MuJoCo stepping the *unmodified* XML.
+* The weld's relative pose is reset to identity before compiling, as gymnasium-robotics'
+  ``reset_mocap_welds`` does at set-up.
+
+Control law (gymnasium-robotics ``MujocoFetchEnv._set_action`` / ``mocap_set_action``):
+the action ``a`` in ``[-1, 1]^4`` (plus ``params.disturbance`` and Gaussian
+``params.action_noise``, then clipped to ``[-1, 1]`` as gymnasium-robotics clips
+actions) moves the mocap body to ``gripper_link.xpos + 0.05 a[:3]`` with quaternion
+``gripper_link.xquat + (1, 0, 1, 0)`` (normalised by MuJoCo); ``a[3]`` (gripper) is
+ignored because the gripper is blocked: after the substeps both finger joints are set to 0
+and ``mjx.forward`` is called (``_step_callback``).
+
+Initial state: gymnasium-robotics' ``_env_setup`` run once on the host with CPU MuJoCo
+(slides at 0.4049, 0.48, 0; mocap 0.2 m above the start; 10 x 20 substeps). Reset
+restores that state (including the mocap pose; gymnasium-robotics leaves the mocap where
+it was, which has no effect because every step re-seats it on the gripper) and samples
+the goal ``g = initial_grip + U(-0.15, 0.15)^3`` (``target_range``).
+
+Observation (16-D) = ``observation (10) ++ achieved_goal (3) ++ desired_goal (3)`` (notes
+§2.7): grip position, finger positions (2), grip linear velocity * dt, finger velocities
+* dt, grip position, goal.
+
+Signals (50 steps; MDP): cost ``c = ||grip - g||`` (eq. 5-11 with the corrected sign,
+notes §2.7: the original code used the raw negative dense reward), reward ``-c``, safety
+cost 0, violation 0; ``info["is_success"]`` = distance < 0.05. Never terminates except on
+a NaN action or state (the thesis code forces done = False).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
+from envs_jax.mjx.base import MjxTask, guard_nan, package_asset, site_linvel
+
+#: gymnasium-robotics FetchReach constants (reach.py / fetch_env.py).
+INITIAL_QPOS = {"robot0:slide0": 0.4049, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
+GRIPPER_OFFSET = (-0.498, 0.005, -0.431)
+GRIPPER_EXTRA_HEIGHT = 0.2
+GRIPPER_QUAT_DELTA = (1.0, 0.0, 1.0, 0.0)
+POS_SCALE = 0.05
+N_SUBSTEPS = 20
+FINGERS = ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")
+
+
+def reach_xml() -> str:
+    """Path of gymnasium-robotics' ``reach.xml`` (raises MissingPackageError if absent)."""
+    return package_asset(
+        "gymnasium_robotics", "gymnasium-robotics", "envs", "assets", "fetch", "reach.xml"
+    )
+
+
+def edit_model(m: Any) -> None:
+    """The model changes listed in the module docstring (in place)."""
+    m.geom_margin[:] = 0.0
+    m.geom_gap[:] = 0.0
+    reset_mocap_welds(m)
+
+
+def reset_mocap_welds(m: Any) -> None:
+    """gymnasium-robotics ``reset_mocap_welds``: identity relative pose of every weld."""
+    import mujoco
+
+    for i in range(m.neq):
+        if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            m.eq_data[i, :7] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+
+def env_setup(m: Any) -> Any:
+    """gymnasium-robotics ``_env_setup`` on CPU MuJoCo; returns the settled ``MjData``."""
+    import mujoco
+
+    d = mujoco.MjData(m)
+    for name, value in INITIAL_QPOS.items():
+        d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]] = value
+    mujoco.mj_forward(m, d)
+    grip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "robot0:grip")
+    offset = np.asarray(GRIPPER_OFFSET) + np.array([0.0, 0.0, GRIPPER_EXTRA_HEIGHT])
+    d.mocap_pos[0] = offset + d.site_xpos[grip]
+    d.mocap_quat[0] = GRIPPER_QUAT_DELTA
+    for _ in range(10):
+        mujoco.mj_step(m, d, nstep=N_SUBSTEPS)
+    return d
+
+
+class FetchSim(NamedTuple):
+    """Simulator state: the ``mjx.Data`` and the ``[3]`` goal position."""
+
+    data: Any
+    goal: jax.Array
+
+
+class FetchReachParams(NamedTuple):
+    """Parameters (float32 arrays).
+
+    Attributes:
+        disturbance: ``[4]`` added to the action before clipping (notes §3).
+        action_noise: ``[]`` std of Gaussian noise added to the action.
+        target_range: ``[]`` half-width of the goal box, 0.15 m (gymnasium-robotics).
+        distance_threshold: ``[]`` success radius 0.05 m (gymnasium-robotics; logging only).
+    """
+
+    disturbance: jax.Array
+    action_noise: jax.Array
+    target_range: jax.Array
+    distance_threshold: jax.Array
+
+
+class FetchReach:
+    """MJX FetchReach with cost = distance to the goal (eq. 5-11).
+
+    Args:
+        solver: ``"xml"`` (the XML's solver = CPU MuJoCo) or ``"fast"``.
+    """
+
+    max_steps = 50
+    action_size = 4
+    obs_size = 16
+
+    def __init__(self, solver: str = "xml"):
+        self.name = "fetch-reach" + ("" if solver == "xml" else f"-{solver}")
+        self.sim = MjxTask(reach_xml(), N_SUBSTEPS, solver, edit=edit_model)
+        d0 = env_setup(self.sim.mj_model)
+        self.init_qpos = np.asarray(d0.qpos, np.float32)
+        self.init_qvel = np.asarray(d0.qvel, np.float32)
+        self.init_mocap_pos = np.asarray(d0.mocap_pos, np.float32)
+        self.init_mocap_quat = np.asarray(d0.mocap_quat, np.float32)
+        self.grip = self.sim.site_id("robot0:grip")
+        self.initial_grip = np.asarray(d0.site_xpos[self.grip], np.float32)
+        self.gripper_link = self.sim.body_id("robot0:gripper_link")
+        self.finger_q = np.array([self.sim.joint_qposadr(j) for j in FINGERS])
+        self.finger_v = np.array([self.sim.joint_dofadr(j) for j in FINGERS])
+        self.observation_space = Box(-jnp.inf, jnp.inf, (self.obs_size,))
+        self.action_space = Box(-1.0, 1.0, (self.action_size,))
+
+    def default_params(self) -> FetchReachParams:
+        return FetchReachParams(
+            disturbance=jnp.zeros(self.action_size, jnp.float32),
+            action_noise=f32(0.0),
+            target_range=f32(0.15),
+            distance_threshold=f32(0.05),
+        )
+
+    def _obs(self, data, goal) -> jax.Array:
+        dt = f32(self.sim.dt)
+        grip = data.site_xpos[self.grip]
+        vel = site_linvel(self.sim, data, self.grip) * dt
+        fingers = data.qpos[self.finger_q]
+        finger_vel = data.qvel[self.finger_v] * dt
+        return jnp.concatenate([grip, fingers, vel, finger_vel, grip, goal])
+
+    def _signals(self, data, goal, params, nan_action, nan_state):
+        dist = jnp.linalg.norm(data.site_xpos[self.grip] - goal)
+        info = {
+            "distance": dist,
+            "is_success": dist < params.distance_threshold,
+            "violation": 0.0,
+            "nan_action": nan_action,
+            "nan_state": nan_state,
+        }
+        return dist, info
+
+    def reset(self, key: jax.Array, params: FetchReachParams) -> EnvState:
+        r = params.target_range
+        goal = f32(self.initial_grip) + jax.random.uniform(key, (3,), jnp.float32, -r, r)
+        data = self.sim.init_data(
+            self.init_qpos,
+            self.init_qvel,
+            mocap_pos=jnp.asarray(self.init_mocap_pos),
+            mocap_quat=jnp.asarray(self.init_mocap_quat),
+        )
+        dist, info = self._signals(data, goal, params, False, False)
+        return make_state(
+            self._obs(data, goal), FetchSim(data, goal), reward=-dist, cost=dist, info=info
+        )
+
+    def apply_action(self, data, a: jax.Array):
+        """Mocap control law + substeps + blocked gripper (module docstring)."""
+        from mujoco import mjx
+
+        pos = data.xpos[self.gripper_link] + POS_SCALE * a[:3]
+        quat = data.xquat[self.gripper_link] + f32(GRIPPER_QUAT_DELTA)
+        data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])
+        data = self.sim.physics(data, jnp.zeros(0, jnp.float32))
+        data = data.replace(qpos=data.qpos.at[self.finger_q].set(0.0))
+        return mjx.forward(self.sim.model, data)
+
+    def step(self, key, state: EnvState, action, params: FetchReachParams) -> EnvState:
+        action = check_action(action, self.action_size, self.name)
+        action, nan_action = sanitize_action(action)
+        noise = params.action_noise * jax.random.normal(key, (self.action_size,), jnp.float32)
+        a = jnp.clip(action + params.disturbance + noise, -1.0, 1.0)
+        prev = state.sim.data
+        data, nan_state = guard_nan(prev, self.apply_action(prev, a))
+        goal = state.sim.goal
+        dist, info = self._signals(data, goal, params, nan_action, nan_state)
+        return make_state(
+            self._obs(data, goal),
+            FetchSim(data, goal),
+            reward=-dist,
+            cost=dist,
+            terminated=nan_action | nan_state,
+            t=state.t + 1,
+            info=info,
+        )
+
+    def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:
+        """-sign(a): the LAC paper's action impulse direction (notes §3)."""
+        return -jnp.sign(jnp.asarray(action, jnp.float32))

@@ -1,0 +1,172 @@
+"""HalfCheetah on MJX: ``halfcheetah-safe`` (thesis §5-1-4) and ``halfcheetah-cost`` (LAC paper).
+
+Model: gymnasium's own ``gymnasium/envs/mujoco/assets/half_cheetah.xml``, loaded from the
+installed package at run time; frame_skip 5, timestep 0.01 s, so an env step is
+dt = 0.05 s (notes §2.5; gymnasium HalfCheetah-v5 defaults).
+
+Observation (17-D): gymnasium HalfCheetah-v5 with
+``exclude_current_positions_from_observation=True``: ``qpos[1:] ++ qvel`` (notes §2.5).
+Action: ``[-1, 1]^6`` mapped to the actuator ``ctrlrange`` (which is ``[-1, 1]``), plus
+``params.disturbance`` and Gaussian ``params.action_noise`` (notes §2.10
+``process_noise``; std 0 by default). MuJoCo clamps the control to ``ctrlrange``; the
+control cost is computed on the action the env received (policy action + disturbance +
+noise), as the original code does when it adds disturbances to the action (notes §3).
+Reset: gymnasium v5 / notes §2.4: ``qpos = init_qpos + U(-0.1, 0.1)``,
+``qvel = init_qvel + 0.1 N(0, 1)`` (scale ``params.reset_noise``).
+
+Forward velocity ``v = (qpos[0]' - qpos[0]) / dt`` (m/s), exactly as gymnasium v5 computes
+it (the thesis says "speed of the centre of mass"; gymnasium and the original code use the
+root x slide joint, and so do we).
+
+``halfcheetah-safe`` (CMDP, thesis eq. 5-8, 5-9; 200 steps; no termination):
+    reward      r = v - 0.1 ||a||^2                      (eq. 5-8)
+    cost        c = 0 (the thesis gives no task cost for this CMDP; -r is not >= 0, as
+                for point-circle)
+    safety cost b = max(|v| - 0.9 * 3, 0)^2              (eq. 5-9)
+    violation   |v| > 3 (notes §2.5)
+
+``halfcheetah-cost`` (MDP, LAC paper, notes §2.10; 200 steps):
+    cost        c = (v - 1)^2 (velocity tracking at 1 m/s; the original computes a
+                control cost but does not add it)
+    reward      r = -c;  safety cost b = 0;  violation 0
+    terminated  |obs[2]| > pi/2 (back-thigh angle, notes §2.10; not in the paper text)
+
+Solver: ``solver="xml"`` (default, = CPU MuJoCo: Newton, 100 iterations, 50 line-search
+steps) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; names ``*-fast``).
+Checked by ``tests/envs/mjx/test_mjx_parity.py`` (MJX vs ``mujoco.mj_step``, and reward /
+safety cost vs gymnasium's own HalfCheetah-v5).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
+from envs_jax.mjx.base import MjxTask, guard_nan, package_asset
+
+
+class HalfCheetahParams(NamedTuple):
+    """Parameters (float32 arrays; vmappable).
+
+    Attributes:
+        disturbance: ``[6]`` added to the physical action (notes §3).
+        action_noise: ``[]`` std of Gaussian noise added to the action (notes §2.10).
+        reset_noise: ``[]`` reset noise scale (gymnasium v5 ``reset_noise_scale`` = 0.1).
+        ctrl_cost_weight: ``[]`` 0.1 (eq. 5-8).
+        speed_limit: ``[]`` 0.9 * 3 = 2.7 m/s (eq. 5-9).
+        violation_speed: ``[]`` 3 m/s (notes §2.5).
+        target_speed: ``[]`` 1 m/s (``halfcheetah-cost``, notes §2.10).
+        max_thigh_angle: ``[]`` pi/2 rad (``halfcheetah-cost`` termination, notes §2.10).
+    """
+
+    disturbance: jax.Array
+    action_noise: jax.Array
+    reset_noise: jax.Array
+    ctrl_cost_weight: jax.Array
+    speed_limit: jax.Array
+    violation_speed: jax.Array
+    target_speed: jax.Array
+    max_thigh_angle: jax.Array
+
+
+class HalfCheetah:
+    """MJX HalfCheetah with the thesis's safety cost or the LAC paper's tracking cost.
+
+    Args:
+        task: ``"safe"`` (thesis §5-1-4) or ``"cost"`` (LAC paper, notes §2.10).
+        solver: ``"xml"`` (CPU-MuJoCo settings) or ``"fast"`` (see module docstring).
+    """
+
+    frame_skip = 5
+    max_steps = 200
+
+    def __init__(self, task: str = "safe", solver: str = "xml"):
+        if task not in ("safe", "cost"):
+            raise ValueError(f"HalfCheetah: task must be 'safe' or 'cost', got {task!r}")
+        self.task = task
+        suffix = "" if solver == "xml" else f"-{solver}"
+        self.name = f"halfcheetah-{task}{suffix}"
+        xml = package_asset("gymnasium", "gymnasium[mujoco]", "envs/mujoco/assets/half_cheetah.xml")
+        self.sim = MjxTask(xml, self.frame_skip, solver)
+        m = self.sim.mj_model
+        self.init_qpos = jnp.asarray(m.qpos0, jnp.float32)
+        self.nq, self.nv = int(m.nq), int(m.nv)
+        self.action_size = int(m.nu)
+        self.obs_size = self.nq - 1 + self.nv
+        self.observation_space = Box(-jnp.inf, jnp.inf, (self.obs_size,))
+        self.action_space = Box(-1.0, 1.0, (self.action_size,))
+
+    def default_params(self) -> HalfCheetahParams:
+        return HalfCheetahParams(
+            disturbance=jnp.zeros(self.action_size, jnp.float32),
+            action_noise=f32(0.0),
+            reset_noise=f32(0.1),
+            ctrl_cost_weight=f32(0.1),
+            speed_limit=f32(0.9 * 3.0),
+            violation_speed=f32(3.0),
+            target_speed=f32(1.0),
+            max_thigh_angle=f32(jnp.pi / 2),
+        )
+
+    def _obs(self, data) -> jax.Array:
+        return jnp.concatenate([data.qpos[1:], data.qvel])
+
+    def reset(self, key: jax.Array, params: HalfCheetahParams) -> EnvState:
+        kq, kv = jax.random.split(key)
+        s = params.reset_noise
+        qpos = self.init_qpos + jax.random.uniform(kq, (self.nq,), jnp.float32, -s, s)
+        qvel = s * jax.random.normal(kv, (self.nv,), jnp.float32)
+        data = self.sim.init_data(qpos, qvel)
+        return make_state(self._obs(data), data, info=self._info(0.0, False, False, False))
+
+    @staticmethod
+    def _info(v, violation, nan_action, nan_state) -> dict:
+        return {
+            "x_velocity": v,
+            "violation": violation,
+            "nan_action": nan_action,
+            "nan_state": nan_state,
+        }
+
+    def physical_action(self, key, action, params) -> jax.Array:
+        """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp)."""
+        lo, hi = f32(self.sim.ctrl_low), f32(self.sim.ctrl_high)
+        ctrl = lo + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
+        noise = params.action_noise * jax.random.normal(key, ctrl.shape, jnp.float32)
+        return ctrl + params.disturbance + noise
+
+    def step(self, key, state: EnvState, action, params: HalfCheetahParams) -> EnvState:
+        action = check_action(action, self.action_size, self.name)
+        action, nan_action = sanitize_action(action)
+        ctrl = self.physical_action(key, action, params)
+        prev = state.sim
+        data, nan_state = guard_nan(prev, self.sim.physics(prev, ctrl))
+        v = (data.qpos[0] - prev.qpos[0]) / f32(self.sim.dt)
+        obs = self._obs(data)
+        if self.task == "safe":
+            reward = v - params.ctrl_cost_weight * jnp.sum(jnp.square(ctrl))
+            cost = f32(0.0)
+            safety = jnp.square(jnp.maximum(jnp.abs(v) - params.speed_limit, 0.0))
+            violation = jnp.abs(v) > params.violation_speed
+            terminated = nan_action | nan_state
+        else:
+            cost = jnp.square(v - params.target_speed)
+            reward, safety, violation = -cost, f32(0.0), jnp.asarray(False)
+            terminated = (jnp.abs(obs[2]) > params.max_thigh_angle) | nan_action | nan_state
+        return make_state(
+            obs,
+            data,
+            reward=reward,
+            cost=cost,
+            safety_cost=safety,
+            terminated=terminated,
+            t=state.t + 1,
+            info=self._info(v, violation, nan_action, nan_state),
+        )
+
+    def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:
+        """-sign(a): the LAC paper's action impulse direction (notes §3)."""
+        return -jnp.sign(jnp.asarray(action, jnp.float32))
