@@ -1,0 +1,189 @@
+"""On-policy throughput: lyajax PPO / LPPO vs brax's own PPO trainer at identical settings.
+
+Settings shared by both (brax's PPO names in brackets): ``num_envs`` [num_envs],
+``unroll`` [unroll_length], ``minibatches`` [num_minibatches], ``epochs``
+[num_updates_per_batch], one unroll per iteration (brax ``batch_size = num_envs /
+minibatches``, so a training step collects ``num_envs * unroll`` transitions in both),
+64-64 tanh policy and value nets, observation normalisation, lr 3e-4, clip 0.2, gamma 0.99,
+GAE 0.95, entropy 0. Like-for-like env: brax's own MJX env (default ``ant``) runs in brax's
+trainer directly and in ours through the adapter ``envs_jax.from_brax`` (the brax env wrapped
+for lyajax), so both step the same physics. Without brax (e.g. on CPU here) the peer is
+skipped with a message and ours run on an ``envs_jax`` env (``--env point-circle``).
+
+Compile time is measured separately (``jit(...).lower(...).compile()``); steady-state env
+steps/s = seeds x total_steps / wall of the compiled call (one evaluation included). Our
+runs are timed for 1 and for 16 vmapped seeds; brax's trainer has no seed axis (1 seed);
+brax's compile and its own ``training/sps`` come from its progress callbacks.
+
+    python -m benchmarks.onpolicy --out benchmarks/results/onpolicy_h100.json
+    python -m benchmarks.onpolicy --tiny --out /tmp/onpolicy_cpu.json   # CPU smoke
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+
+from benchmarks import common
+from lyajax import algos
+from lyajax.train.on_policy import OnPolicyConfig, make_train
+
+
+def make_env(name: str):
+    """``brax:<name>`` through the adapter, else an ``envs_jax`` registry name."""
+    if name.startswith("brax:"):
+        from envs_jax import from_brax
+
+        return from_brax.make(name.split(":", 1)[1])
+    import envs_jax
+
+    return envs_jax.make(name)
+
+
+def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
+    mod = algos.module(algo)
+    cfg = dataclasses.replace(
+        mod.Config(), num_minibatches=args.minibatches, num_epochs=args.epochs, hidden=(64, 64)
+    )
+    agent = mod.make(env.obs_size, env.action_size, cfg)
+    loop = OnPolicyConfig(
+        num_envs=args.num_envs,
+        unroll_length=args.unroll,
+        total_steps=args.steps,
+        eval_every=args.steps,
+        eval_episodes=args.eval_episodes,
+    )
+    trainer = make_train(env, env_params, agent, loop)
+    keys = jax.random.split(jax.random.key(0), seeds)
+    fn = jax.jit(jax.vmap(trainer.train))
+    t0 = time.perf_counter()
+    compiled = fn.lower(keys).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    _, metrics = compiled(keys)
+    common.block(metrics)
+    wall = time.perf_counter() - t0
+    steps = loop.num_iterations * loop.steps_per_iteration
+    return {
+        "peer": "lyajax",
+        "algo": algo,
+        "seeds": seeds,
+        "compile_s": compile_s,
+        "wall_s": wall,
+        "env_steps_per_seed": steps,
+        "env_steps_per_s": seeds * steps / wall,
+        "eval_return_last": float(jnp.mean(metrics["eval/return"][:, -1])),
+    }
+
+
+def bench_brax(name: str, args) -> dict:
+    try:
+        from benchmarks import brax_compat
+
+        shim = brax_compat.install()
+        from brax import envs as brax_envs
+        from brax.training.agents.ppo import networks as ppo_networks
+        from brax.training.agents.ppo import train as ppo_train
+    except ImportError as err:
+        print(f"[onpolicy] brax not installed ({err}); skipping the brax PPO peer")
+        return {"peer": "brax", "skipped": str(err)}
+    env = brax_envs.get_environment(name.split(":", 1)[-1], backend="mjx")
+    net = functools.partial(
+        ppo_networks.make_ppo_networks,
+        policy_hidden_layer_sizes=(64, 64),
+        value_hidden_layer_sizes=(64, 64),
+        activation=jnp.tanh,
+    )
+    times, sps = [time.perf_counter()], []
+
+    def progress(step, metrics):
+        times.append(time.perf_counter())
+        if "training/sps" in metrics:
+            sps.append(float(metrics["training/sps"]))
+
+    t0 = time.perf_counter()
+    ppo_train.train(
+        environment=env,
+        num_timesteps=args.steps,
+        episode_length=1000,
+        action_repeat=1,
+        num_envs=args.num_envs,
+        unroll_length=args.unroll,
+        batch_size=args.num_envs // args.minibatches,
+        num_minibatches=args.minibatches,
+        num_updates_per_batch=args.epochs,
+        learning_rate=3e-4,
+        entropy_cost=0.0,
+        discounting=0.99,
+        gae_lambda=0.95,
+        clipping_epsilon=0.2,
+        normalize_observations=True,
+        reward_scaling=1.0,
+        num_evals=2,
+        num_eval_envs=args.eval_episodes,
+        seed=0,
+        network_factory=net,
+        progress_fn=progress,
+    )
+    wall = time.perf_counter() - t0
+    return {
+        "peer": "brax",
+        "algo": "ppo",
+        "seeds": 1,
+        "shim_installed": shim,
+        "wall_s": wall,
+        "time_to_first_eval_s": times[1] - times[0] if len(times) > 1 else None,
+        "env_steps_per_s": sps[-1] if sps else None,
+        "env_steps_per_s_wall": args.steps / wall,
+    }
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True)
+    p.add_argument("--env", default="brax:ant")
+    p.add_argument("--algos", default="ppo,lppo")
+    p.add_argument("--seeds", default="1,16")
+    p.add_argument("--num-envs", type=int, default=4096)
+    p.add_argument("--unroll", type=int, default=5)
+    p.add_argument("--minibatches", type=int, default=32)
+    p.add_argument("--epochs", type=int, default=4)
+    p.add_argument("--steps", type=int, default=2_000_000)
+    p.add_argument("--eval-episodes", type=int, default=16)
+    p.add_argument("--tiny", action="store_true", help="CPU smoke size on point-circle")
+    args = p.parse_args(argv)
+    if args.tiny:
+        args.env, args.num_envs, args.unroll, args.steps = "point-circle", 16, 32, 4096
+        args.minibatches, args.seeds, args.eval_episodes = 4, "1,2", 4
+    env, env_params = make_env(args.env)
+    rows = []
+    for algo in args.algos.split(","):
+        for seeds in (int(s) for s in args.seeds.split(",")):
+            rows.append(bench_ours(algo, env, env_params, args, seeds))
+            print(rows[-1])
+    if args.env.startswith("brax:"):
+        rows.append(bench_brax(args.env, args))
+    else:
+        print("[onpolicy] --env is not a brax env: brax PPO peer skipped (needs the same env)")
+        rows.append({"peer": "brax", "skipped": "env is not a brax env"})
+    print(rows[-1])
+    brax_sps = rows[-1].get("env_steps_per_s")
+    ours = [r for r in rows if r["peer"] == "lyajax"]
+    for r in ours:
+        if r["seeds"] == 1 and brax_sps:
+            r["ratio_vs_brax"] = r["env_steps_per_s"] / brax_sps
+        one = [o for o in ours if o["algo"] == r["algo"] and o["seeds"] == 1]
+        if one and r["seeds"] > 1:
+            r["wall_vs_1_seed"] = r["wall_s"] / one[0]["wall_s"]
+    common.write_json(
+        args.out, {"environment": common.environment_record(), "args": vars(args), "rows": rows}
+    )
+
+
+if __name__ == "__main__":
+    main()
