@@ -248,7 +248,7 @@ def policy_step(key, policy, batch, constraint_weights, c, hp, config: Config):
     b = jax.grad(lambda th: evaluate(th)[2])(flat)
     sol = tr.cpo_direction(g, b, c, fvp, hp.max_kl, config.cg_iters)
     res = tr.backtracking_line_search(
-        lambda th: evaluate(th),
+        evaluate,
         flat,
         sol.step,
         hp.max_kl,
@@ -258,7 +258,14 @@ def policy_step(key, policy, batch, constraint_weights, c, hp, config: Config):
         config.backtrack_steps,
     )
     _, surr0, cons0 = evaluate(flat)
-    metrics = {
+    metrics = _step_metrics(sol, res, surr0, cons0, c)
+    metrics[M.ENTROPY] = jnp.mean(gaussian_entropy(log_std_old))
+    return unravel(res.theta), metrics
+
+
+def _step_metrics(sol: tr.CPOStep, res: tr.LineSearchResult, surr0, cons0, c) -> dict:
+    """Diagnostics of one CPO step (``train/lagrange_multiplier`` is the dual nu)."""
+    return {
         M.LAGRANGE_MULTIPLIER: sol.nu,
         "train/kl_multiplier": sol.lam,
         "train/cpo_case": sol.case.astype(jnp.float32),
@@ -269,9 +276,7 @@ def policy_step(key, policy, batch, constraint_weights, c, hp, config: Config):
         "train/constraint_value": c,
         "train/constraint_change": res.constraint - cons0,
         "train/predicted_constraint": sol.predicted_constraint,
-        M.ENTROPY: jnp.mean(gaussian_entropy(log_std_old)),
     }
-    return unravel(res.theta), metrics
 
 
 class Prepared(NamedTuple):
