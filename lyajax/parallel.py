@@ -207,7 +207,7 @@ class SeedSharded:
         size, total = self._plan(args)
         if total != size:
             args = jax.tree.map(lambda x: _pad_rows(x, total - size), args)
-        args = jax.device_put(args, self.sharding)
+        args = place(args, self.sharding)
         spec = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), args)
         cache_key = jax.tree.structure(spec), tuple(jax.tree.leaves(spec))
         out = self._compiled.get(cache_key, self._jit)(*args)
@@ -310,7 +310,7 @@ class EnvSharded:
 
     def __call__(self, *args: Any) -> Any:
         jitted, in_sh, compiled = self._jitted(args)
-        return (compiled or jitted)(*jax.device_put(args, in_sh))
+        return (compiled or jitted)(*place(args, in_sh))
 
 
 def shard_envs(fn: Callable, mesh: Mesh, *, vmap_seeds: bool = False) -> EnvSharded:
@@ -347,6 +347,32 @@ def rollout_shardings(rollout: Any, mesh: Mesh) -> Any:
         episode_safety_cost=replicated(mesh),
         episodes_ended=replicated(mesh),
     )
+
+
+def place(tree: Any, shardings: Any) -> Any:
+    """Put host/local values onto (possibly multi-host) shardings.
+
+    One process: ``jax.device_put``. Several: every process passes the SAME global value
+    (e.g. keys split from the same seed) and each builds only its addressable shards with
+    ``jax.make_array_from_callback`` (typed PRNG keys go through their ``key_data``).
+    Arrays that are already global (not fully addressable) are passed through. The
+    multi-process branch is written from the JAX docs and not run here (docs/parallel.md).
+    """
+    if jax.process_count() == 1:
+        return jax.device_put(tree, shardings)
+    if isinstance(shardings, jax.sharding.Sharding):
+        return jax.tree.map(lambda x: _place_global(x, shardings), tree)
+    return jax.tree.map(_place_global, tree, shardings)
+
+
+def _place_global(x: Any, sharding: NamedSharding) -> Any:
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+        return x
+    if isinstance(x, jax.Array) and jnp.issubdtype(x.dtype, jax.dtypes.prng_key):
+        data = _place_global(np.asarray(jax.random.key_data(x)), sharding)
+        return jax.random.wrap_key_data(data, impl=jax.random.key_impl(x))
+    host = np.asarray(x)
+    return jax.make_array_from_callback(host.shape, sharding, lambda index: host[index])
 
 
 def gather(tree: Any) -> Any:

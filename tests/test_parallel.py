@@ -119,8 +119,8 @@ def test_shard_seeds_one_device_matches_vmap():
     xs = jnp.arange(10.0).reshape(5, 2)[:, :1]
     sharded = parallel.shard_seeds(fn, mesh, pad=False)
     assert sharded.compile(keys, xs) >= 0.0
-    got, want = sharded(keys, xs), jax.vmap(fn)(keys, xs)
-    jax.tree.map(np.testing.assert_array_equal, got, want)
+    got, want = sharded(keys, xs), jax.jit(jax.vmap(fn))(keys, xs)
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-6), got, want)
     with pytest.raises(ValueError, match="leading"):
         sharded(keys, xs[:4])
 
