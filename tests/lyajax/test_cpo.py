@@ -5,6 +5,7 @@ Smoke and learning runs through the on-policy trainer: ``test_learning_cpo.py``.
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from lyajax import algos
@@ -170,3 +171,23 @@ def test_cpo_constraint_value_estimators(estimator):
         assert float(c) == pytest.approx((1.2 - 2.0) / 3.0, rel=1e-5)
     assert w.shape == (3, 2) and float(jnp.abs(jnp.mean(w))) < 1e-5  # centred A_c
     assert targets.shape == (3, 2)
+
+
+def test_policy_step_vmaps_over_max_kl():
+    config = cpo.Config()
+    obs_size, act_size, n = 3, 1, 128
+    policy = cpo.init_params(jax.random.key(0), obs_size, act_size, config)["policy"]
+    obs = jax.random.normal(jax.random.key(1), (n, obs_size))
+    mean, log_std = opc.policy_apply(policy, obs)
+    action = mean + jnp.exp(log_std) * jax.random.normal(jax.random.key(2), mean.shape)
+    batch = {"obs": obs, "action": action, "adv": jax.random.normal(jax.random.key(3), (n,))}
+    w = jax.random.normal(jax.random.key(4), (n,))
+
+    def one(max_kl):
+        hp = config.hparams()._replace(max_kl=max_kl)
+        return cpo.policy_step(jax.random.key(5), policy, batch, w, jnp.float32(-1.0), hp, config)
+
+    bounds = jnp.array([0.01, 0.001], jnp.float32)
+    _, metrics = jax.jit(jax.vmap(one))(bounds)
+    kl = np.asarray(metrics["train/kl"])
+    assert np.all(kl <= np.asarray(bounds) + 1e-7) and kl[1] < kl[0]
