@@ -176,11 +176,12 @@ def test_gradients_stop_at_targets_and_reach_only_own_parameters(setup):
 def test_probe_constant_safety_cost_gives_b_over_one_minus_gamma():
     """Constant b, no terminals: the value Lyapunov critic converges to b / (1 - gamma)."""
     b_const, gamma = 0.4, 0.5
-    cfg = lsac.Config(gamma=gamma, tau=0.05, lr_lyapunov=3e-3, activation="relu",
+    cfg = lsac.Config(gamma=gamma, tau=0.05, lr_lyapunov=3e-3, lr_actor=0.0, activation="relu",
                       actor_hidden=(16,), critic_hidden=(16,), safety_hidden=(32, 32))  # fmt: skip
     agent = lsac.make(OBS, ACT, cfg)
     data = transitions(jax.random.key(7), 64, safety_cost=b_const)
-    data = data._replace(terminated=jnp.zeros((64,)))
+    # next states drawn from the trained states, so the bootstrap never extrapolates in s
+    data = data._replace(terminated=jnp.zeros((64,)), next_obs=jnp.roll(data.obs, 1, axis=0))
     b = batch(data, data, False)
 
     @jax.jit
