@@ -28,8 +28,13 @@ Variants (module-level ``ENVS``):
   ``info["violation"]`` = |x| > 4 (notes §2.1(a) code flag).
 * ``cartpole-safe`` (CMDP). Reward thesis eq. (5-2) with target x = 6 m:
   r1 = (x_thr/10 − |x − 6|)/(x_thr/10), r2 = (θ_thr/4 − |θ|)/(θ_thr/4),
-  r = 20 sign(r1) r1² + sign(r2) r2² (thesis weights; the code, notes §2.2, puts the 20 on the
-  angle term: set ``reward_position_weight=1, reward_angle_weight=20``). Safety cost thesis
+  r = w_x sign(r1) r1² + w_θ sign(r2) r2². The thesis prints w_x = 20, w_θ = 1; the code
+  (notes §2.2) has w_x = 1, w_θ = 20, and that is our DEFAULT: with the printed weights the
+  per-step reward is about −500 at the reset positions (x ∈ [0, 4]), so ending the episode
+  as early as possible is optimal and no agent balances (measured: SAC and LSAC episodes of
+  20–38 steps after 30k steps), which contradicts the task the thesis states ("stay at the
+  right of the slide way with the pole standing straight"). The printed weights are the
+  variant ``cartpole-safe-eq52``. Safety cost thesis
   eq. (5-3): b = max(|x| − 0.8·4, 0)²/5 (the code used margin 1.0, i.e. max(|x| − 4, 0)²/5:
   ``safety_margin=1``); violation |x| > 4. Task cost eq. (5-1). Termination symmetric
   |x| > 10 (thesis); the code's asymmetric lower limit x < −1 is ``x_low_threshold=-1``.
@@ -67,7 +72,7 @@ COST_ANGLE_WEIGHT = 20.0
 #: notes §2.1(c): the LAC-paper env's cost on the terminating step.
 HAN2020_TERMINAL_COST = 100.0
 
-VARIANTS = ("cost", "safe", "han2020")
+VARIANTS = ("cost", "safe", "safe-eq52", "han2020")
 
 
 class CartPoleParams(NamedTuple):
@@ -97,7 +102,7 @@ class CartPoleParams(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class CartPole:
-    """Continuous CartPole; ``variant`` in ``("cost", "safe", "han2020")`` (module docstring).
+    """Continuous CartPole; ``variant`` in ````VARIANTS```` (module docstring).
 
     Attributes:
         name: registry name.
@@ -129,7 +134,8 @@ class CartPole:
     def default_params(self) -> CartPoleParams:
         """Thesis values (module docstring); the variant sets its own differences."""
         han = self.variant == "han2020"
-        safe = self.variant == "safe"
+        safe = self.variant in ("safe", "safe-eq52")
+        printed = self.variant == "safe-eq52"
         theta_deg = 20.0 if han else 40.0
         return CartPoleParams(
             gravity=f32(10.0 if han else 9.8),
@@ -144,8 +150,8 @@ class CartPole:
             force_noise=f32(0.0 if han else 1.0),
             terminal_cost=f32(HAN2020_TERMINAL_COST if han else 0.0),
             target_position=f32(6.0),
-            reward_position_weight=f32(20.0),
-            reward_angle_weight=f32(1.0),
+            reward_position_weight=f32(20.0 if printed else 1.0),
+            reward_angle_weight=f32(1.0 if printed else 20.0),
             constraint_position=f32(4.0),
             safety_margin=f32(0.8),
             reset_noise=f32(0.2),
@@ -234,7 +240,7 @@ class CartPole:
         cost = task_cost(s, params)
         cost = jnp.where(terminated & (params.terminal_cost > 0), params.terminal_cost, cost)
         flag = violation(s, params)
-        if self.variant == "safe":
+        if self.variant in ("safe", "safe-eq52"):
             return safe_reward(s, params), cost, safety_cost(s, params), flag
         return -cost, cost, f32(0.0), flag
 
@@ -298,5 +304,6 @@ def violation(s: jax.Array, params: CartPoleParams) -> jax.Array:
 ENVS = {
     "cartpole-cost": lambda: CartPole(name="cartpole-cost", variant="cost"),
     "cartpole-safe": lambda: CartPole(name="cartpole-safe", variant="safe"),
+    "cartpole-safe-eq52": lambda: CartPole(name="cartpole-safe-eq52", variant="safe-eq52"),
     "cartpole-cost-han2020": lambda: CartPole(name="cartpole-cost-han2020", variant="han2020"),
 }

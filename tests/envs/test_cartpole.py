@@ -59,7 +59,7 @@ def test_default_constants_follow_thesis_and_variants():
 
 
 def test_hand_computed_signals():
-    p = cp.CartPole(variant="safe").default_params()
+    p = cp.CartPole(variant="safe-eq52").default_params()  # the thesis-printed eq. (5-2) weights
     thr = math.radians(40)
     # eq. (5-1): x = 5, θ = 10° -> 0.25 + 20 (1/4)² = 1.5
     assert float(cp.task_cost(f32([5.0, 0, math.radians(10), 0]), p)) == pytest.approx(1.5)
@@ -71,8 +71,8 @@ def test_hand_computed_signals():
     assert float(cp.safety_cost(f32([4.0, 0, 0, 0]), p)) == pytest.approx(0.128, rel=1e-5)
     assert float(cp.safety_cost(f32([-5.0, 0, 0, 0]), p)) == pytest.approx(0.648, rel=1e-5)
     assert float(cp.safety_cost(f32([3.0, 0, 0, 0]), p)) == 0.0
-    # code variant of eq. (5-2): the weight 20 on the angle term
-    code = p._replace(reward_position_weight=f32(1.0), reward_angle_weight=f32(20.0))
+    # the default cartpole-safe (code weights of eq. (5-2)): 20 on the angle term
+    code = cp.CartPole(variant="safe").default_params()
     assert float(cp.safe_reward(f32([6.0, 0, 0, 0]), code)) == pytest.approx(21.0)
     assert float(cp.safe_reward(f32([5.0, 0, 0, 0]), code)) == pytest.approx(20.0)
 
