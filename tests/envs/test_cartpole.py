@@ -11,7 +11,7 @@ import envs_jax
 from envs_jax.base import f32
 from envs_jax.classic import cartpole as cp
 
-NAMES = ["cartpole-cost", "cartpole-safe", "cartpole-cost-han2020"]
+NAMES = ["cartpole-cost", "cartpole-safe", "cartpole-safe-eq52", "cartpole-cost-han2020"]
 
 
 @pytest.fixture(scope="module")
@@ -86,9 +86,10 @@ def test_step_signals_match_formulas_at_next_state(envs, name):
     c = (s[0] / 10) ** 2 + 20 * (s[2] / float(params.theta_threshold)) ** 2
     assert float(st.cost) == pytest.approx(c, rel=1e-5)
     assert float(st.info["violation"]) == 1.0  # |x| > 4
-    if name == "cartpole-safe":
+    if name.startswith("cartpole-safe"):
         r1, r2 = 1 - abs(s[0] - 6), 1 - abs(s[2]) / (float(params.theta_threshold) / 4)
-        r = 20 * np.sign(r1) * r1**2 + np.sign(r2) * r2**2
+        w1, w2 = (20, 1) if name == "cartpole-safe-eq52" else (1, 20)
+        r = w1 * np.sign(r1) * r1**2 + w2 * np.sign(r2) * r2**2
         assert float(st.reward) == pytest.approx(r, rel=1e-5)
         assert float(st.safety_cost) == pytest.approx((abs(s[0]) - 3.2) ** 2 / 5, rel=1e-4)
     else:
