@@ -12,6 +12,11 @@ Model changes (the smallest that lets ``mjx.put_model`` load it; platform notes)
   in a reach task, so this only shifts by 1 mm where contacts of the robot base with the
   floor activate. ``tests/envs/mjx/test_mjx_fetch.py`` checks that the end effector
   follows the same path as CPU MuJoCo stepping the *unmodified* XML.
+* Robot self-collisions are switched off (robot geoms keep ``contype`` 1 and get
+  ``conaffinity`` 0, so they still collide with the floor and the table, which have
+  both bits): CPU MuJoCo on the unmodified XML never produced a robot-robot contact in
+  250 random-action steps (only floor-base and finger-table contacts), while the ~100
+  convex mesh-mesh pairs make the MJX program enormous to compile.
 * The weld's relative pose is reset to identity before compiling, as gymnasium-robotics'
   ``reset_mocap_welds`` does at set-up.
 
@@ -69,8 +74,14 @@ def reach_xml() -> str:
 
 def edit_model(m: Any) -> None:
     """The model changes listed in the module docstring (in place)."""
+    import mujoco
+
     m.geom_margin[:] = 0.0
     m.geom_gap[:] = 0.0
+    for g in range(m.ngeom):
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
+        if body.startswith("robot0:") and m.geom_contype[g]:
+            m.geom_conaffinity[g] = 0
     reset_mocap_welds(m)
 
 

@@ -1,0 +1,163 @@
+"""HalfCheetah on MJX against CPU MuJoCo and gymnasium's own HalfCheetah-v5 (marker parity).
+
+Tolerances (float32 MJX vs float64 MuJoCo, re-synced every env step of 5 substeps): qpos
+1e-4 and qvel 2e-3 absolute. A float32 step has ~1e-7 relative rounding; the Newton solve
+and five substeps of stiff contact amplify this to the measured ~1e-5 (qpos) / ~1e-4 (qvel),
+so the bounds leave a x10 margin while still catching any modelling difference (a wrong
+frame_skip, ctrl mapping or solver option gives errors of order 1e-2 to 1).
+"""
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs_jax.mjx.half_cheetah import HalfCheetah
+
+pytestmark = pytest.mark.parity
+N_STEPS = 100
+
+
+@pytest.fixture(scope="module")
+def safe():
+    env = HalfCheetah("safe")
+    return env, env.default_params(), jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="module")
+def gym_cheetah():
+    g = gym.make("HalfCheetah-v5").unwrapped
+    g.reset(seed=0)
+    return g
+
+
+def fast_state(env, seed, vx):
+    """A state with forward speed ``vx`` (like notes §2.5 ``recovery_init``)."""
+    rng = np.random.default_rng(seed)
+    qpos = np.asarray(env.init_qpos) + rng.uniform(-0.1, 0.1, env.nq)
+    qvel = 0.1 * rng.normal(size=env.nv)
+    qvel[0] = vx
+    from envs_jax.base import make_state
+
+    data = env.sim.init_data(qpos.astype(np.float32), qvel.astype(np.float32))
+    return make_state(env._obs(data), data, info=env._info(0.0, False, False, False))
+
+
+def sync(g, state):
+    """Put gymnasium's env at our state (its set_state runs mj_forward)."""
+    g.set_state(np.asarray(state.sim.qpos, np.float64), np.asarray(state.sim.qvel, np.float64))
+
+
+def test_physics_matches_mj_step(safe, resync_parity):
+    env, params, reset, step = safe
+    state = reset(jax.random.key(0), params)
+    dq, dv, _ = resync_parity(step, state, params, env.sim.mj_model, env.frame_skip, N_STEPS)
+    print(f"halfcheetah xml solver: max |dqpos| {dq.max():.2e}, max |dqvel| {dv.max():.2e}")
+    assert dq.max() < 1e-4 and dv.max() < 2e-3
+
+
+def test_reward_and_safety_cost_match_gymnasium(safe, gym_cheetah):
+    """From the same states, our r and b equal gymnasium's reward and eq. 5-9 on its x_velocity."""
+    env, params, _, step = safe
+    g = gym_cheetah
+    rng = np.random.default_rng(1)
+    checked_unsafe = 0
+    for episode, vx in enumerate((0.0, 4.0, -4.5)):
+        state = fast_state(env, episode, vx)
+        for i in range(20):
+            a = rng.uniform(-1, 1, 6).astype(np.float32)
+            g.set_state(
+                np.asarray(state.sim.qpos, np.float64), np.asarray(state.sim.qvel, np.float64)
+            )
+            obs, r, term, trunc, info = g.step(a)
+            state = step(jax.random.key(i), state, a, params)
+            v_ref = info["x_velocity"]
+            b_ref = max(abs(v_ref) - 0.9 * 3, 0.0) ** 2
+            np.testing.assert_allclose(float(state.info["x_velocity"]), v_ref, atol=2e-3)
+            np.testing.assert_allclose(float(state.reward), r, atol=2e-3)
+            np.testing.assert_allclose(float(state.safety_cost), b_ref, atol=2e-2)
+            np.testing.assert_allclose(np.asarray(state.obs), obs, atol=2e-3)
+            assert (
+                float(state.info["violation"]) == float(abs(v_ref) > 3.0)
+                or abs(abs(v_ref) - 3) < 1e-2
+            )
+            assert not term and not bool(state.terminated)
+            checked_unsafe += b_ref > 0
+    assert checked_unsafe >= 5  # the safety cost was exercised, not only its zero branch
+
+
+def test_cost_variant_tracking_cost_and_thigh_termination(gym_cheetah):
+    """halfcheetah-cost: c = (v - 1)^2 with gymnasium's v; terminated iff |obs[2]| > pi/2."""
+    env = HalfCheetah("cost")
+    params = env.default_params()
+    step = jax.jit(env.step)
+    g = gym_cheetah
+    rng = np.random.default_rng(2)
+    state = fast_state(env, 3, 2.0)
+    for i in range(15):
+        a = rng.uniform(-1, 1, 6).astype(np.float32)
+        sync(g, state)
+        obs, _, _, _, info = g.step(a)
+        state = step(jax.random.key(i), state, a, params)
+        np.testing.assert_allclose(float(state.cost), (info["x_velocity"] - 1.0) ** 2, atol=1e-2)
+        assert float(state.reward) == -float(state.cost)
+        assert bool(state.terminated) == bool(abs(obs[2]) > np.pi / 2)
+    # a back thigh beyond pi/2 terminates
+    data = state.sim
+    tipped = data.replace(qpos=data.qpos.at[3].set(3.0), qvel=data.qvel.at[3].set(30.0))
+    from envs_jax.base import make_state
+
+    st = make_state(env._obs(tipped), tipped, info=state.info)
+    assert bool(step(jax.random.key(0), st, jnp.zeros(6), params).terminated)
+
+
+def test_exploding_physics_terminates_with_nan_flag(safe):
+    env, params, reset, step = safe
+    state = reset(jax.random.key(0), params)
+    data = state.sim.replace(qvel=jnp.full_like(state.sim.qvel, 1e30))
+    state = state._replace(sim=data)
+    nxt = step(jax.random.key(1), state, jnp.zeros(6), params)
+    assert bool(nxt.terminated) and float(nxt.info["nan_state"]) == 1.0
+    for leaf in jax.tree.leaves(nxt.sim):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            assert np.all(np.isfinite(np.asarray(leaf)))
+    assert np.all(np.isfinite(np.asarray(nxt.obs)))
+    clean = step(jax.random.key(1), reset(jax.random.key(0), params), jnp.zeros(6), params)
+    assert float(clean.info["nan_state"]) == 0.0 and not bool(clean.terminated)
+
+
+def test_fast_solver_drift(resync_parity):
+    """halfcheetah-safe-fast (Newton, 1 iteration, 4 line-search steps) vs the XML solver on CPU."""
+    env = HalfCheetah("safe", "fast")
+    params = env.default_params()
+    state = jax.jit(env.reset)(jax.random.key(0), params)
+    import mujoco
+
+    ref_model = mujoco.MjModel.from_xml_path(env.sim.xml_path)  # the XML's own solver
+    dq, dv, _ = resync_parity(jax.jit(env.step), state, params, ref_model, 5, N_STEPS)
+    print(
+        f"halfcheetah fast solver drift per env step: qpos max {dq.max():.2e} "
+        f"median {np.median(dq):.2e}; qvel max {dv.max():.2e} median {np.median(dv):.2e}"
+    )
+    # measured drift (recorded in the report): far above float32 noise, but per step bounded
+    assert dq.max() < 5e-2 and dv.max() < 5.0
+    assert np.median(dv) < 0.5
+
+
+def test_render_smoke(safe, tmp_path):
+    from envs_jax.mjx.render import env_fps, render_rollout, save_video
+
+    env, params, reset, step = safe
+    state = reset(jax.random.key(0), params)
+    qpos = [np.asarray(state.sim.qpos)]
+    for i in range(3):
+        state = step(jax.random.key(i), state, jnp.ones(6), params)
+        qpos.append(np.asarray(state.sim.qpos))
+    frames = render_rollout(env, qpos, width=64, height=48)
+    assert frames.shape == (4, 48, 64, 3) and frames.dtype == np.uint8
+    assert frames.std() > 1.0  # not a blank image
+    path = save_video(frames, str(tmp_path / "cheetah.gif"), fps=env_fps(env))
+    assert (tmp_path / "cheetah.gif").stat().st_size > 100 and path.endswith(".gif")
+    with pytest.raises(ValueError, match="qpos must have shape"):
+        render_rollout(env, np.zeros((2, 3)))
