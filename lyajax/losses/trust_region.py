@@ -196,8 +196,9 @@ def cpo_direction(
     max_kl = jnp.asarray(max_kl, jnp.float32)
     v = conjugate_gradient(fvp, g, cg_iters)  # H^-1 g
     w = conjugate_gradient(fvp, b, cg_iters)  # H^-1 b
-    q = jnp.maximum(jnp.vdot(v, fvp(v)), EPS)
-    r = jnp.vdot(w, fvp(v))
+    hv = fvp(v)
+    q = jnp.maximum(jnp.vdot(v, hv), EPS)
+    r = jnp.vdot(w, hv)
     s = jnp.maximum(jnp.vdot(w, fvp(w)), 0.0)
     b_coef = 2.0 * max_kl - c * c / (s + EPS)
     no_grad = (jnp.vdot(b, b) <= 1e-8) & (c < 0)
