@@ -3,11 +3,19 @@
 Shapes, dtypes, finiteness, identical tree structure / dtypes / weak types of reset vs step,
 non-negative costs, jit and vmap over 1024 envs, same key -> same trajectory, truncation at
 exactly ``max_steps`` (through ``envs_jax.make``), no recompilation when a step is fed its own
-output, the NaN-action policy and bad action shapes. MJX envs (slow XLA compiles on CPU) are
-marked ``slow`` rather than skipped.
+output, the NaN-action policy and bad action shapes.
+
+MJX envs: the checks that need no XLA compile (static attributes, reset-vs-step signatures via
+``jax.eval_shape``, bad action shapes) run for every name. The compiled checks (three
+programs per env) run, marked ``slow``, for one MJX env (``MJX_IN_CI``); for the
+other MJX names they are skipped unless ``LYAJAX_MJX_CONTRACT=1``, because one MJX reset +
+step compile measured 40 s + 46 s wall (24 s CPU) on the 2-core CI-class machine, and seven
+MJX names would exceed the suite's time budget.
 """
 
 from __future__ import annotations
+
+import os
 
 import jax
 import jax.numpy as jnp
@@ -20,11 +28,22 @@ from envs_jax.base import Box, Discrete
 NUM_ENVS = 1024
 TRUNCATE_AT = 4  # max_steps override used for the truncation check
 MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
+MJX_IN_CI = ("halfcheetah-safe-fast",)
+FULL_MJX = os.environ.get("LYAJAX_MJX_CONTRACT") == "1"
 
 
-def env_params():
-    marks = {True: [pytest.mark.slow], False: []}
-    return [pytest.param(n, marks=marks[n.startswith(MJX_PREFIXES)]) for n in envs_jax.names()]
+def compiled_params():
+    """All names; MJX ones marked slow, and skipped outside ``MJX_IN_CI`` unless opted in."""
+    out = []
+    for n in envs_jax.names():
+        marks = []
+        if n.startswith(MJX_PREFIXES):
+            marks.append(pytest.mark.slow)
+            if n not in MJX_IN_CI and not FULL_MJX:
+                reason = "MJX compile > 30 s on CPU; set LYAJAX_MJX_CONTRACT=1 to run"
+                marks.append(pytest.mark.skip(reason=reason))
+        out.append(pytest.param(n, marks=marks))
+    return out
 
 
 def sample_action(env, key):
@@ -76,21 +95,34 @@ class Harness:
 _HARNESSES: dict[str, Harness] = {}
 
 
-@pytest.fixture(scope="module", params=env_params())
+def harness(name):
+    if name not in _HARNESSES:
+        _HARNESSES[name] = Harness(name)
+    return _HARNESSES[name]
+
+
+@pytest.fixture(scope="module", params=compiled_params())
 def h(request):
-    if request.param not in _HARNESSES:
-        _HARNESSES[request.param] = Harness(request.param)
-    return _HARNESSES[request.param]
+    """A harness whose tests compile programs."""
+    return harness(request.param)
 
 
-def leaf_signature(tree):
-    shapes = jax.eval_shape(lambda t: t, tree)
-    return jax.tree.structure(tree), [
-        (s.shape, s.dtype, bool(getattr(s, "weak_type", False))) for s in jax.tree.leaves(shapes)
+@pytest.fixture(scope="module", params=envs_jax.names())
+def h_traced(request):
+    """A harness whose tests only trace (``jax.eval_shape``): cheap for every env."""
+    return harness(request.param)
+
+
+def signature(shapes):
+    """Tree structure and (shape, dtype, weak_type) of every leaf of an ``eval_shape`` output."""
+    leaves = [
+        (x.shape, x.dtype, bool(getattr(x, "weak_type", False))) for x in jax.tree.leaves(shapes)
     ]
+    return jax.tree.structure(shapes), leaves
 
 
-def test_static_attributes(h):
+def test_static_attributes(h_traced):
+    h = h_traced
     env = h.default_env
     assert isinstance(env.name, str) and env.name == h.name
     assert env.obs_size > 0 and env.action_size > 0 and env.max_steps > 0
@@ -106,20 +138,27 @@ def test_static_attributes(h):
         assert jnp.asarray(leaf).dtype == jnp.float32
 
 
-def test_reset_and_step_shapes_dtypes_and_tree_match(h):
+def test_reset_and_step_shapes_dtypes_and_tree_match(h_traced):
+    h = h_traced
     key = jax.random.key(1)
-    state = h.reset(key, h.params)
-    nxt = h.step(key, state, sample_action(h.env, key), h.params)
+    state = jax.eval_shape(h.env.reset, key, h.params)
+    action = jax.eval_shape(lambda k: sample_action(h.env, k), key)
+    nxt = jax.eval_shape(h.env.step, key, state, action, h.params)
     assert state.obs.shape == (h.env.obs_size,) and state.obs.dtype == jnp.float32
     for field in ("reward", "cost", "safety_cost"):
         assert getattr(nxt, field).shape == () and getattr(nxt, field).dtype == jnp.float32
     assert nxt.terminated.dtype == jnp.bool_ and nxt.truncated.dtype == jnp.bool_
-    assert nxt.t.dtype == jnp.int32 and int(state.t) == 0 and int(nxt.t) == 1
+    assert nxt.t.dtype == jnp.int32 and nxt.t.shape == ()
     assert {"violation", "nan_action"} <= set(state.info)
     for v in nxt.info.values():
         assert v.shape == () and v.dtype == jnp.float32
     # identical structure, shapes, dtypes and weak types: feeding step its own output is safe
-    assert leaf_signature(state) == leaf_signature(nxt)
+    assert signature(state) == signature(nxt)
+
+
+def test_reset_obs_inside_observation_space(h):
+    state = h.reset(jax.random.key(1), h.params)
+    assert int(state.t) == 0
     space = h.env.observation_space
     obs = np.asarray(state.obs)
     assert np.all(obs >= np.asarray(space.low)) and np.all(obs <= np.asarray(space.high))
@@ -196,9 +235,9 @@ def test_nan_action_terminates_with_flag(h):
     assert np.all(np.isfinite(np.asarray(nxt.obs)))
 
 
-def test_wrong_action_shape_raises_value_error(h):
-    key = jax.random.key(0)
-    state = h.reset(key, h.params)
+def test_wrong_action_shape_raises_value_error(h_traced):
+    h, key = h_traced, jax.random.key(0)
+    state = jax.eval_shape(h.env.reset, key, h.params)
     with pytest.raises(ValueError, match="action"):  # raised at trace time: no compile needed
         jax.eval_shape(h.env.step, key, state, jnp.zeros(h.env.action_size + 1), h.params)
 

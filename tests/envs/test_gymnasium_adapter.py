@@ -1,9 +1,12 @@
 """The gymnasium adapter: ``check_env`` for every registered name, seeding, signals, vector env.
 
 The reference is gymnasium's own ``gymnasium.utils.env_checker.check_env`` (written by the
-gymnasium maintainers); MJX envs are marked ``slow`` (long XLA compiles on CPU).
+gymnasium maintainers). MJX envs are marked ``slow``; as in ``test_contract.py``, only one of them
+runs by default (an MJX compile takes > 30 s on the CI-class CPU), the others with
+``LYAJAX_MJX_CONTRACT=1``.
 """
 
+import os
 import warnings
 
 import gymnasium
@@ -16,13 +19,20 @@ import envs_jax
 from envs_jax.gymnasium import GymnasiumEnv, GymnasiumVectorEnv
 
 MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
+MJX_IN_CI = ("halfcheetah-safe-fast",)
 
 
 def all_names():
-    return [
-        pytest.param(n, marks=[pytest.mark.slow] if n.startswith(MJX_PREFIXES) else [])
-        for n in envs_jax.names()
-    ]
+    out = []
+    for n in envs_jax.names():
+        marks = []
+        if n.startswith(MJX_PREFIXES):
+            marks.append(pytest.mark.slow)
+            if n not in MJX_IN_CI and os.environ.get("LYAJAX_MJX_CONTRACT") != "1":
+                reason = "MJX compile > 30 s on CPU; set LYAJAX_MJX_CONTRACT=1 to run"
+                marks.append(pytest.mark.skip(reason=reason))
+        out.append(pytest.param(n, marks=marks))
+    return out
 
 
 @pytest.mark.parametrize("name", all_names())
