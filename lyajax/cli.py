@@ -270,6 +270,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise ValueError(f"lyajax train needs {', '.join(missing)} (or --resume RUN_DIR)")
         seeds = runs.parse_seeds(args.seeds or "0")
         runs.check_out_dir(args.out, force=args.force)  # fail before building anything
+        _check_devices(args.devices)
         built = build(args.algo, args.env, args.set, args.steps)
         chunk = _chunk_evals(args.chunk_evals, built.trainer.num_evals)
         record = config_record(built, seeds, chunk)
@@ -297,6 +298,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         + ("" if summary["finished"] else f" (stopped early; resume with --resume {run_dir})")
     )
     return 0
+
+
+def _check_devices(devices: str | None) -> None:
+    """Validate ``--devices`` before anything is built (too many devices -> ValueError)."""
+    if devices is not None:
+        from lyajax import parallel
+
+        parallel.make_mesh(parallel.parse_devices(devices))
 
 
 def _chunk_evals(requested: int, num_evals: int) -> int:

@@ -286,3 +286,13 @@ def test_real_train_resume_bit_identical(tmp_path):
         assert za.files == zb.files and any("actor" in f for f in za.files)
         for f in za.files:
             np.testing.assert_array_equal(za[f], zb[f], err_msg=f)
+
+
+def test_train_rejects_more_devices_than_exist(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = cli.main(
+        ["train", "--algo", "sac", "--env", "cartpole-cost", "--out", str(out), "--devices", "64"]
+    )
+    assert rc == 2
+    assert "64" in capsys.readouterr().err
+    assert not out.exists()  # nothing written
