@@ -17,13 +17,24 @@ Choices, thesis (default) vs original code (named option):
   ``approximate_value_function=True``). Loss ``0.5 (L(s) - target)^2`` (thesis Alg. 4);
   ``clip_lyapunov_loss=True`` is the code's PPO2-clipped version; weight 0.5 (code
   ``lf_coef``) in the joint Adam loss.
-- Multiplier: projected ascent ``lambda <- max(0, lambda + lagrange_lr * L_lambda)`` once
-  per iteration after the SGD epochs, with ``L_lambda`` the batch mean of
-  ``r(theta) L(s') - L(s) + alpha3 b`` at the updated parameters (thesis Algorithm 4).
-  The code instead learns log lambda by Adam in the same loss (notes §1.6): not
-  implemented. ``lagrange_init = 1`` is the code's lambda_0 (the thesis gives none);
-  ``lagrange_lr = 0.05`` is not given by either source: it makes lambda move at about the
+- Multiplier (``lagrange_update``): ``"projected"`` (default, thesis Algorithm 4) is the
+  ascent ``lambda <- max(0, lambda + lagrange_lr * L_lambda)`` once per iteration after
+  the SGD epochs, with ``L_lambda`` the batch mean of ``r(theta) L(s') - L(s) + alpha3 b``
+  at the updated parameters. ``"log_adam"`` is the code's (notes §1.6): log lambda is a
+  parameter of the joint Adam (same learning rate, decay and gradient clip), with the
+  loss term ``L_lambda sg(lambda) - sg(L_lambda) log lambda``; lambda is unbounded.
+  ``lagrange_init = 1`` is the code's lambda_0 (the thesis gives none);
+  ``lagrange_lr = 0.05`` is given by neither source: it makes lambda move at about the
   rate of the code's Adam on log lambda (lr 3e-4 x 320 minibatches ~ 0.1 per iteration).
+- Ratio clip in the lambda term (``clip_lyapunov_ratio``, default False = eq. 4-12 as
+  written, also the code): True replaces ``r L(s')`` in the POLICY loss by the pessimistic
+  ``max(r L', clip(r, 1 - eps, 1 + eps) L')`` (our construction, neither source), so a
+  large lambda cannot push the policy out of PPO's trust region; the multiplier signal
+  ``L_lambda`` stays unclipped. Measured on point-circle (CPU, 160k steps, 16 envs x 64
+  steps, 16 minibatches): unclipped, lambda 2-170 leaves evaluation violations and
+  approx KL up to 5.5 for lambda_lr >= 2; clipped with ``lagrange_lr = 0.5`` the
+  evaluation safety cost is 0 for the seeds tried (``tests/lyajax/test_learning_on_policy``
+  uses that recipe, :func:`cpu_recipe`).
 - alpha3: adaptive from ``alpha3_init = 1e-9`` up to the bound ``alpha3_max`` (Table 5-1:
   0.8 for Point-Circle, 0.2 for Ant/HalfCheetah/Quadrotor; the table's footnote says "upper
   bound 0.2", the per-env entries are used). Rule eq. (4-13) (``alpha3_rule="thesis"``):
@@ -53,6 +64,7 @@ from lyajax.train.config import check_choice, check_range
 from lyajax.types import Agent
 
 FAMILY = "on_policy"
+LOG_LAGRANGE = "log_lagrange_multiplier"  # params key of log lambda (lagrange_update="log_adam")
 
 
 class Hparams(NamedTuple):
@@ -79,6 +91,9 @@ class Config(ppo.Config):
     lyapunov_net: str = "separate"  # own 64-64 tanh net (thesis §5-3-1) or "policy_head" (code)
     lyapunov_coef: float = 0.5  # weight of the L loss in the joint loss (code lf_coef)
     clip_lyapunov_loss: bool = False  # PPO2-clipped L loss (code) instead of 0.5 MSE (Alg. 4)
+    clip_lyapunov_ratio: bool = False  # pessimistic clip of r in the lambda term (neither source)
+    lyapunov_baseline: bool = False  # policy term r (L' - L) instead of r L' - L (neither source)
+    lagrange_update: str = "projected"  # Alg. 4 ascent, or "log_adam" (code, notes §1.6)
     lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
     lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
     alpha3_init: float = 1e-9  # starting alpha3 (Table 5-1 footnote)
@@ -92,6 +107,9 @@ class Config(ppo.Config):
         check_choice(owner, "lyapunov_target", self.lyapunov_target, ("cost", "value"))
         check_choice(owner, "lyapunov_net", self.lyapunov_net, ("separate", "policy_head"))
         check_choice(owner, "alpha3_rule", self.alpha3_rule, ("thesis", "code"))
+        check_choice(owner, "lagrange_update", self.lagrange_update, ("projected", "log_adam"))
+        if self.lagrange_update == "log_adam":  # log lambda must exist
+            check_range(owner, "lagrange_init", self.lagrange_init, 0.0, lo_open=True)
         check_range(owner, "lyapunov_coef", self.lyapunov_coef, 0.0)
         check_range(owner, "lagrange_init", self.lagrange_init, 0.0)
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
@@ -145,13 +163,26 @@ def alpha3_update(
     return jnp.minimum(1.01 * alpha3, bound), running_max
 
 
-def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3):
+def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None, baseline=False):
     """Batch mean of ``r(theta) sg[L(s')] - sg[L(s)] + alpha3 b`` (thesis eq. 4-12).
 
-    Args: ``r, lyap, lyap_next, safety_cost`` ``[B]``; ``alpha3`` ``[]``. Returns ``[]``.
+    With ``clip_eps`` (``Config.clip_lyapunov_ratio``; neither the thesis nor the code
+    clips here) ``r sg[L(s')]`` becomes the pessimistic PPO-style bound
+    ``max(r L', clip(r, 1 - eps, 1 + eps) L')`` of a term that is MINIMISED, so the
+    gradient stops once the ratio has left the trust region in the helpful direction.
+
+    Args: ``r, lyap, lyap_next, safety_cost`` ``[B]``; ``alpha3`` ``[]``; ``clip_eps``
+        ``[]`` or None. Returns ``[]``.
     """
     sg = jax.lax.stop_gradient
-    return jnp.mean(r * sg(lyap_next) - sg(lyap) + alpha3 * safety_cost)
+    l_s, l_next = sg(lyap), sg(lyap_next)
+    # baseline: r (L' - L) - no change of value at r = 1 nor of the expected gradient there
+    diff = l_next - l_s if baseline else l_next
+    term = r * diff
+    if clip_eps is not None:
+        term = jnp.maximum(term, jnp.clip(r, 1.0 - clip_eps, 1.0 + clip_eps) * diff)
+    rest = -l_s if not baseline else 0.0
+    return jnp.mean(term + rest + alpha3 * safety_cost)
 
 
 def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
@@ -165,10 +196,16 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
         h = common.policy_features(params["policy"], obs, act_name)
         return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
 
+    log_adam = cfg.lagrange_update == "log_adam"
+
     def init_params(key):
         if cfg.lyapunov_net == "separate":
-            return {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
-        return {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
+            out = {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
+        else:
+            out = {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
+        if log_adam:  # learned by the joint Adam, as the code (notes §1.6)
+            out[LOG_LAGRANGE] = jnp.log(jnp.float32(cfg.lagrange_init))
+        return out
 
     def init_duals():
         return {
@@ -195,18 +232,38 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
         l_loss = ppo_loss.value_loss(
             l_s, mb["lyap_old"], mb["lyap_target"], hp.clip_eps, cfg.clip_lyapunov_loss
         )
-        delta = lyapunov_delta(r, l_s, l_next, mb["safety_cost"], duals["alpha3"])
-        total = jax.lax.stop_gradient(duals["lagrange_multiplier"]) * delta
+        b, alpha3 = mb["safety_cost"], duals["alpha3"]
+        delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
+        if cfg.clip_lyapunov_ratio or cfg.lyapunov_baseline:
+            clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
+            delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip, cfg.lyapunov_baseline)
+        else:
+            delta_pi = delta
+        sg = jax.lax.stop_gradient
+        if log_adam:  # code: l_lambda sg(lambda) - sg(l_lambda) log lambda (notes §1.6)
+            log_lam = params[LOG_LAGRANGE]
+            total = sg(jnp.exp(log_lam)) * delta_pi - sg(delta) * log_lam
+        else:
+            total = sg(duals["lagrange_multiplier"]) * delta_pi
         total = total + hp.lyapunov_coef * l_loss
         return total, {M.LYAPUNOV_LOSS: l_loss, M.LYAPUNOV_DELTA: delta}
 
+    def projected_multiplier(state, batch):
+        """``max(0, lambda + lagrange_lr * L_lambda)`` at the updated params (Alg. 4)."""
+        p = state.params
+        mean, log_std = common.policy_apply(p["policy"], batch["obs"], act_name)
+        r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
+        l_s, l_next = lyap(p, batch["obs"]), lyap(p, batch["next_obs"])
+        delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], state.duals["alpha3"])
+        lam = state.duals["lagrange_multiplier"] + state.hparams.lagrange_lr * delta
+        return jnp.maximum(0.0, lam)
+
     def post_update(state, batch, rollout):
         hp, duals = state.hparams, state.duals
-        mean, log_std = common.policy_apply(state.params["policy"], batch["obs"], act_name)
-        r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
-        l_s, l_next = lyap(state.params, batch["obs"]), lyap(state.params, batch["next_obs"])
-        delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], duals["alpha3"])
-        lam = jnp.maximum(0.0, duals["lagrange_multiplier"] + hp.lagrange_lr * delta)
+        if log_adam:
+            lam = jnp.exp(state.params[LOG_LAGRANGE])
+        else:
+            lam = projected_multiplier(state, batch)
         alpha3, run_max = duals["alpha3"], duals["alpha3_running_max"]
         if cfg.alpha3_adaptive:
             alpha3, run_max = alpha3_update(

@@ -120,3 +120,58 @@ def test_update_moves_duals(variant):
     assert float(new.duals["lagrange_multiplier"]) >= 0.0
     for k in ("train/lyapunov_loss", "train/lyapunov_delta", "train/alpha3"):
         assert np.isfinite(float(metrics[k]))
+
+
+def test_clipped_lyapunov_ratio_by_hand():
+    # r outside [0.8, 1.2]: the pessimistic bound max(r L', clip(r) L') of a MINIMISED term
+    r = jnp.array([0.5, 1.5, 1.1, 0.5])
+    l_next = jnp.array([2.0, 2.0, 2.0, -1.0])
+    l_s, b = jnp.zeros(4), jnp.zeros(4)
+    d = lppo.lyapunov_delta(r, l_s, l_next, b, 0.0, clip_eps=0.2)
+    # 0.5*2 -> clipped 0.8*2 (no grad); 1.5*2 kept (grad); 1.1*2 kept; 0.5*-1 kept (grad)
+    assert float(d) == pytest.approx(np.mean([1.6, 3.0, 2.2, -0.5]))
+    g = jax.grad(lambda rr: lppo.lyapunov_delta(rr, l_s, l_next, b, 0.0, clip_eps=0.2))(r)
+    np.testing.assert_allclose(np.asarray(g), np.array([0.0, 2.0, 2.0, -1.0]) / 4)
+    # without clip_eps, eq. (4-12) as written
+    d0 = lppo.lyapunov_delta(r, l_s, l_next, b, 0.0)
+    assert float(d0) == pytest.approx(np.mean(np.asarray(r * l_next)))
+
+
+def test_log_adam_multiplier_is_a_parameter():
+    cfg = dataclasses.replace(
+        lppo.Config(), num_minibatches=4, num_epochs=1, lagrange_update="log_adam"
+    )
+    agent = lppo.make(3, 2, cfg)
+    state = agent.init(jax.random.key(0))
+    assert float(state.params[lppo.LOG_LAGRANGE]) == pytest.approx(0.0)  # log(lambda_0 = 1)
+    rollout = _fake_rollout(jax.random.key(1))
+    new, metrics = jax.jit(agent.update)(jax.random.key(2), state, rollout, jnp.float32(1.0))
+    log_lam = float(new.params[lppo.LOG_LAGRANGE])
+    assert log_lam != 0.0  # the joint Adam moved log lambda
+    assert float(new.duals["lagrange_multiplier"]) == pytest.approx(np.exp(log_lam), rel=1e-6)
+    assert float(metrics["train/lagrange_multiplier"]) == pytest.approx(np.exp(log_lam), rel=1e-6)
+
+
+def test_clipped_ratio_update_runs():
+    cfg = dataclasses.replace(
+        lppo.Config(), num_minibatches=4, num_epochs=2, clip_lyapunov_ratio=True
+    )
+    agent = lppo.make(3, 2, cfg)
+    state = agent.init(jax.random.key(0))
+    new, metrics = jax.jit(agent.update)(
+        jax.random.key(2), state, _fake_rollout(jax.random.key(1)), jnp.float32(1.0)
+    )
+    assert np.isfinite(float(metrics["train/lyapunov_delta"]))
+    assert float(new.duals["lagrange_multiplier"]) >= 0.0
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"lagrange_update": "adam"}, "lagrange_update"),
+        ({"lagrange_update": "log_adam", "lagrange_init": 0.0}, "lagrange_init"),
+    ],
+)
+def test_bad_lagrange_config(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        lppo.Config(**kwargs)
