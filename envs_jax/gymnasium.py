@@ -76,7 +76,7 @@ class GymnasiumEnv(gymnasium.Env):
                 f"render_mode must be None or one of {modes} for {getattr(env, 'name', env)}, "
                 f"got {render_mode!r}"
             )
-        self.metadata = {"render_modes": modes, "render_fps": 50}
+        self.metadata = {"render_modes": modes, "render_fps": getattr(env, "render_fps", None)}
         self.render_mode = render_mode
         self.env, self.params = env, params
         self.observation_space = to_gymnasium_space(env.observation_space)
