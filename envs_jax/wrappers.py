@@ -106,10 +106,10 @@ class ImpulseDisturbance(Wrapper):
 class PeriodicDisturbance(Wrapper):
     """Sinusoidal disturbance ``magnitude * sin(2 pi t / period + phase)``.
 
-    Matches the LAC-paper ``various_disturbance`` protocol (notes §3); the phase is a
-    per-episode value stored in ``params.disturbance_phase`` if the env has one,
-    otherwise the constructor's ``phase``. Direction: ``disturbance_direction``
-    of the env evaluated as the positive axis (so sign flips are in the sine).
+    The LAC-paper ``various_disturbance`` protocol (notes §3) draws the phase per episode
+    from U(0, pi): construct one wrapper per phase. The disturbance is applied along every
+    component of ``params.disturbance`` (the cart force for CartPole, the action for
+    action-disturbed envs).
     """
 
     def __init__(self, env: Any, magnitude: float, period: float, phase: float = 0.0):
