@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint clean
+.PHONY: run test test-all clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PY) -m venv $(VENV)
@@ -18,7 +18,11 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest -q -n 2 --durations=15
+	$(BIN)/python -m pytest -q -n 2 --durations=15 -m "not heavy"
+
+# Everything, including the MJX tests marked `heavy` (tens of minutes of XLA compile on CPU).
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 --durations=30
 
 clean:
 	rm -rf $(VENV) runs/quickstart
