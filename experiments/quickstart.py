@@ -13,7 +13,7 @@ CPU. The loop settings that are shortened (all visible in each run's ``config.js
 - ``eval_every`` 1 000 env steps, ``eval_episodes`` 5 (code: 2048 and 10);
 - ``warmup_steps`` 1 000 random-action steps (code's ``min_memory_size``).
 
-Writes ``runs/quickstart/{lac,sac}/`` (run directories, see ``docs/cli.md``) and the
+Writes ``runs/quickstart/{lac,sac}/`` (run directories, see README "Run directories") and the
 overlay ``runs/quickstart/lac_vs_sac.png`` (mean ± 1 sd of ``eval/cost`` over seeds).
 Re-running is idempotent: a finished run is kept and only re-plotted, an interrupted one
 is resumed from its checkpoint; ``--force`` retrains from scratch.
