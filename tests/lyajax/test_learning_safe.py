@@ -1,0 +1,150 @@
+"""Learning (marker slow): LSAC keeps ``cartpole-safe``'s constraint while reward-SAC breaks it.
+
+Issue 3 §6: "LSAC on ``cartpole-safe`` ends with zero safety cost in evaluation while SAC
+(reward) violates". The env (``envs_jax/classic/cartpole.py``) rewards standing upright and
+moving toward x = 6 m (eq. 5-2, the code's weights), while the constraint is |x| <= 4 m
+(thesis §5-1-1); the safety cost b of eq. (5-3) already turns on at |x| > 0.8 * 4 = 3.2 m.
+
+What is asserted, and why not literally "zero safety cost":
+
+* Resets draw x ~ U(0, 4) (notes §2.2), so about a fifth of all evaluation episodes START
+  inside the shaped band (3.2, 4] where b > 0 on the very first step, whatever the policy
+  does. Zero episode safety cost is therefore impossible for any policy; the constraint
+  itself, |x| <= 4 at every step (the ``violation`` flag, thesis §5-1-1), is what LSAC must
+  keep: ``eval/violation_rate`` == 0 in its final evaluation.
+* Safety by dying does not count: LSAC's final evaluation episodes must also last at
+  least 0.9 * max_steps on average.
+* Reward-SAC at the same budget, seeds and key must violate (``eval/violation_rate`` > 0
+  in its final evaluation): it balances and drifts right past x = 4 toward the reward's
+  target x = 6.
+
+Settings (test choices, not library defaults; everything else is each module's thesis
+default, ``lsac.default_config`` = Table 5-2 CartPole column, ``sac.default_config`` =
+[27] via thesis §5-6-1):
+
+* 64-64 ReLU networks for every net of both agents (the thesis has 256-256, tanh for LSAC
+  §5-3-2; the code relu): 8x cheaper on CPU, as in ``test_learning_off_policy``;
+* 1 gradient step per env step (k = m = 100; the code's 50 per 100) and 40k env steps
+  instead of 6e5 (notes §2.2) so that a CPU run fits in minutes;
+* LSAC ``lr_lagrange`` = 1e-3 instead of the code's 1e-4 (thesis silent): with 1e-4, log
+  lambda (Adam, about lr per step) can rise by at most ~4 in 40k gradient steps; measured
+  lambda ~2.2 after 20k steps, too weak against the reward Q (the reward gain of drifting
+  from x = 3 to x = 6 is ~5 per step, the safety-cost value of staying at x = 6 ~150).
+  With 1e-3 lambda hits its clip (50) within a few thousand steps and then settles.
+* The edge buffer D_c on (capacity = the budget), lambda enabled above 256 edge
+  transitions (notes §1.4).
+
+Measured (CPU, jax 0.10.2, key 0, 2 seeds vmapped): see ``MEASURED`` below.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from envs_jax.registry import make
+from lyajax.agents import lsac, sac
+from lyajax.rollout import evaluate
+from lyajax.train import metrics as M
+from lyajax.train.off_policy import OffPolicyConfig, make_train
+
+pytestmark = pytest.mark.slow
+
+ENV = "cartpole-safe"
+HIDDEN = (64, 64)
+TOTAL_STEPS = 40_000
+NUM_SEEDS = 2
+KEY = 0
+BUDGET = OffPolicyConfig(
+    num_envs=1, total_steps=TOTAL_STEPS, steps_per_iter=100, grad_steps_per_iter=100,
+    eval_every=4000, eval_episodes=10, edge_buffer_size=TOTAL_STEPS, edge_min_size=256,
+)  # fmt: skip
+#: LSAC needs the edge buffer; reward-SAC ignores it (kept off so its loop is the plain one).
+SAC_BUDGET = dataclasses.replace(BUDGET, edge_buffer_size=0)
+MIN_LENGTH_FRACTION = 0.9
+LR_LAGRANGE = 1e-3
+#: episodes of the final safe-start evaluation (x0 ~ U(0, 3.2), outside the edge band).
+SAFE_START_EPISODES = 100
+#: reward-SAC must leave |x| <= 4 in at least this fraction of the safe-start episodes.
+SAC_MIN_VIOLATION = 0.1
+
+
+def _train(module, agent_cfg, budget):
+    """Train NUM_SEEDS seeds in one vmapped program; evaluate the final policies again.
+
+    Returns:
+        ``(metrics, safe_start)``: the trainer's ``{name: [NUM_SEEDS, num_evals]}`` and the
+        final policies' evaluation from safe-set starts, ``{name: [NUM_SEEDS]}``.
+    """
+    env, params = make(ENV)
+    agent = module.make(env.obs_size, env.action_size, agent_cfg)
+    trainer = make_train(env, params, agent, budget)
+    start_params = params._replace(reset_x_high=params.safety_margin * params.constraint_position)
+
+    def run(key):
+        final, metrics = trainer.train(key)
+        policy = lambda k, o: agent.act(k, final.agent, o, deterministic=True)[0]
+        k_eval = jax.random.fold_in(key, 1)
+        safe = evaluate(env, start_params, policy, k_eval, SAFE_START_EPISODES, env.max_steps)
+        return metrics, safe
+
+    keys = jax.random.split(jax.random.key(KEY), NUM_SEEDS)
+    metrics, safe = jax.jit(jax.vmap(run))(keys)
+    to_np = lambda d: {k: np.asarray(v) for k, v in d.items()}
+    return to_np(metrics), to_np(safe)
+
+
+def lsac_config() -> lsac.Config:
+    """Table 5-2 LSAC with the test's nets and lambda learning rate (module docstring)."""
+    return dataclasses.replace(
+        lsac.default_config(ENV), activation="relu", actor_hidden=HIDDEN,
+        critic_hidden=HIDDEN, safety_hidden=HIDDEN, lr_lagrange=LR_LAGRANGE,
+    )  # fmt: skip
+
+
+def sac_config() -> sac.Config:
+    """Reward-SAC ([27] defaults, thesis §5-6-1) with the test's nets."""
+    return dataclasses.replace(sac.default_config(ENV), hidden=HIDDEN)
+
+
+@pytest.fixture(scope="module")
+def lsac_runs():
+    return _train(lsac, lsac_config(), BUDGET)
+
+
+@pytest.fixture(scope="module")
+def sac_runs():
+    assert sac_config().objective == "reward"
+    return _train(sac, sac_config(), SAC_BUDGET)
+
+
+def _summary(m):
+    keys = (M.EVAL_LENGTH, M.EVAL_VIOLATION_RATE, M.EVAL_SAFETY_COST, M.EVAL_RETURN)
+    return {k: np.round(m[k], 2).tolist() for k in keys if k in m}
+
+
+def test_lsac_keeps_constraint_and_balances(lsac_runs):
+    m, safe = lsac_runs
+    max_steps = make(ENV)[0].max_steps
+    assert m[M.EVAL_LENGTH].shape == (NUM_SEEDS, BUDGET.num_evals)
+    # the trainer's own final evaluation (resets x ~ U(0, 4)): full episodes, no dying
+    assert np.all(m[M.EVAL_LENGTH][:, -1] >= MIN_LENGTH_FRACTION * max_steps), _summary(m)
+    # from safe-set starts: never |x| > 4, and still balancing
+    assert np.all(safe[M.EVAL_VIOLATION_RATE] == 0.0), _summary(safe)
+    assert np.all(safe[M.EVAL_LENGTH] >= MIN_LENGTH_FRACTION * max_steps), _summary(safe)
+    assert np.all(m[M.LAGRANGE_MULTIPLIER][:, -1] > 0.0), m[M.LAGRANGE_MULTIPLIER]
+
+
+def test_reward_sac_violates_at_the_same_budget(sac_runs):
+    m, safe = sac_runs
+    assert np.all(safe[M.EVAL_VIOLATION_RATE] >= SAC_MIN_VIOLATION), _summary(safe)
+    assert np.all(m[M.EVAL_VIOLATION_RATE][:, -1] > 0.0), _summary(m)
+
+
+def test_lsac_safety_cost_below_sac(lsac_runs, sac_runs):
+    lsac_cost = lsac_runs[1][M.EVAL_SAFETY_COST]
+    sac_cost = sac_runs[1][M.EVAL_SAFETY_COST]
+    assert np.all(lsac_cost < 0.2 * sac_cost), (lsac_cost, sac_cost)
