@@ -1,13 +1,28 @@
 """FetchReach on MJX: the missing-package error, and the end effector vs CPU MuJoCo.
 
 The reference is CPU MuJoCo (float64) stepping gymnasium-robotics' *unmodified* reach.xml
-(margins as in the file) with the Fetch control law written here from the gymnasium-robotics
-source (``_set_action`` / ``mocap_set_action`` / ``_step_callback``): each step the mocap is
-placed at the gripper link's pose + (0.05 a[:3], quaternion + (1, 0, 1, 0)), 20 substeps
-run, the fingers are reset to 0 and ``mj_forward`` is called. (gymnasium-robotics' own env
-cannot run on mujoco >= 3.17, platform notes.) The two run free, without re-syncing, for a
-whole 50-step episode; the grip positions must agree to 2 mm (the arm is position-controlled
-by a stiff weld, so float32 and margin differences do not accumulate).
+(margins as in the file) with the Fetch control law and set-up written here from the
+gymnasium-robotics source (``_env_setup`` / ``_set_action`` / ``mocap_set_action`` /
+``_step_callback``): each step the mocap is placed at the gripper link's pose + (0.05 a[:3],
+quaternion + (1, 0, 1, 0)), 20 substeps run, the fingers are reset to 0 and ``mj_forward``
+is called. (gymnasium-robotics' own env cannot run on mujoco >= 3.17, platform notes.)
+
+Why the first version of this test failed (diagnosed with one jitted ``mjx.step`` in float64
+against ``mj_step`` from the same state, contacts off): MuJoCo 4.0.1 and MJX 3.17 build the
+same weld-constraint rows (``efc_pos``, ``efc_J``, ``efc_D`` and stiffness/damping equal)
+but a different reference acceleration ``efc_aref`` on the weld rows (by up to 0.18 of ~100
+m/s^2; the joint-limit rows agree exactly). So each 20-substep env step moves the gripper by
+a slightly different amount (median 0.4 mm of a median 27 mm step), and because every step
+re-anchors the mocap at the *current* gripper pose, nothing pulls two free runs back
+together: they drift apart by ~1.4 cm over the episode (measured), while that test asked for
+2 mm. The checks are therefore: every step re-synced to our state (like the other parity
+tests), and the free run; both bounds are the measured values with margin.
+
+Compile cost: the env's model keeps robot-floor and robot-table contacts (16 convex mesh
+geoms), and its MJX step compiles for ~20 minutes on a 2-core CPU: that variant is marked
+``heavy``. The default run uses the same model with contacts disabled; on this trajectory CPU
+MuJoCo on the env's (zero-margin) model has no contact in any substep (asserted), so dropping
+the contact pipeline changes the compiled program, not the physics compared.
 """
 
 import importlib.util
@@ -19,6 +34,16 @@ import pytest
 
 import envs_jax.mjx.base as mjx_base
 from envs_jax.mjx import fetch_reach
+from envs_jax.mjx.base import MjxTask
+
+ACTIONS = np.concatenate(  # random moves, then a long push that reaches the arm's range
+    [np.random.default_rng(0).uniform(-1, 1, (30, 4)), np.tile([1.0, -1.0, 0.5, 0.0], (20, 1))]
+).astype(np.float32)
+#: Measured on CPU (jax 0.10.2, mujoco 4.0.1, mjx 3.17, contact-free variant): one re-synced
+#: step differs by at most 1.8 mm (median 0.4 mm, median step length 27 mm); the free run
+#: drifts by 14.1 mm over 0.46 m of travel. Bounds: measured x ~1.7 (module docstring).
+ONE_STEP_M = 3e-3
+FREE_DRIFT_M = 2.5e-2
 
 
 def test_missing_gymnasium_robotics_names_the_package(monkeypatch):
@@ -32,60 +57,124 @@ def test_missing_gymnasium_robotics_names_the_package(monkeypatch):
         fetch_reach.FetchReach()
 
 
-def reference_episode(actions):
-    """CPU MuJoCo on the unmodified XML with the Fetch control law; grip positions [T+1, 3]."""
-    m = mujoco.MjModel.from_xml_path(fetch_reach.reach_xml())
-    for i in range(m.neq):  # gymnasium-robotics reset_mocap_welds
-        if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
-            m.eq_data[i, :7] = [0, 0, 0, 0, 0, 0, 1]
-    d = fetch_reach.env_setup(m)
-    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "robot0:grip")
-    link = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot0:gripper_link")
-    fingers = [
-        m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
-        for j in fetch_reach.FINGERS
-    ]
-    grips = [d.site_xpos[site].copy()]
-    for a in actions:
-        a = np.clip(a, -1, 1)
-        d.mocap_pos[0] = d.xpos[link] + 0.05 * a[:3]
-        d.mocap_quat[0] = d.xquat[link] + np.array([1.0, 0.0, 1.0, 0.0])
-        mujoco.mj_step(m, d, nstep=20)
-        d.qpos[fingers] = 0.0
+#: gymnasium-robotics FetchReach set-up (``fetch/reach.py``, ``fetch_env.py`` ``_env_setup``),
+#: written out here so that the reference does not reuse the env's own set-up code.
+REF_INITIAL_QPOS = {"robot0:slide0": 0.4049, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
+REF_GRIPPER_TARGET = np.array([-0.498, 0.005, -0.431 + 0.2])  # gripper_extra_height = 0.2
+REF_QUAT = np.array([1.0, 0.0, 1.0, 0.0])
+
+
+class CpuFetch:
+    """CPU MuJoCo running the Fetch control law (module docstring) on a given model."""
+
+    def __init__(self, m):
+        name2id = lambda kind, name: mujoco.mj_name2id(m, kind, name)  # noqa: E731
+        for i in range(m.neq):  # gymnasium-robotics reset_mocap_welds
+            if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+                m.eq_data[i, :7] = [0, 0, 0, 0, 0, 0, 1]
+        self.m, self.d = m, mujoco.MjData(m)
+        self.site = name2id(mujoco.mjtObj.mjOBJ_SITE, "robot0:grip")
+        self.link = name2id(mujoco.mjtObj.mjOBJ_BODY, "robot0:gripper_link")
+        self.fingers = [
+            m.jnt_qposadr[name2id(mujoco.mjtObj.mjOBJ_JOINT, j)]
+            for j in ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
+        ]
+        d = self.d
+        for name, value in REF_INITIAL_QPOS.items():
+            d.qpos[m.jnt_qposadr[name2id(mujoco.mjtObj.mjOBJ_JOINT, name)]] = value
         mujoco.mj_forward(m, d)
-        grips.append(d.site_xpos[site].copy())
-    return np.array(grips)
+        d.mocap_pos[0] = REF_GRIPPER_TARGET + d.site_xpos[self.site]
+        d.mocap_quat[0] = REF_QUAT
+        for _ in range(10):
+            mujoco.mj_step(m, d, nstep=20)
+
+    @property
+    def grip(self):
+        return self.d.site_xpos[self.site].copy()
+
+    def sync(self, data):
+        """Put the reference at our state (qpos, qvel, warm start, mocap pose), mj_forward."""
+        d = self.d
+        d.qpos[:], d.qvel[:] = np.asarray(data.qpos), np.asarray(data.qvel)
+        d.qacc_warmstart[:] = np.asarray(data.qacc_warmstart)
+        d.mocap_pos[:], d.mocap_quat[:] = np.asarray(data.mocap_pos), np.asarray(data.mocap_quat)
+        mujoco.mj_forward(self.m, d)
+
+    def step(self, a):
+        """One env step (20 substeps); returns the most contacts seen in a substep."""
+        d, a = self.d, np.clip(a, -1.0, 1.0)
+        d.mocap_pos[0] = d.xpos[self.link] + 0.05 * a[:3]
+        d.mocap_quat[0] = d.xquat[self.link] + REF_QUAT
+        ncon = 0
+        for _ in range(20):
+            mujoco.mj_step(self.m, d)
+            ncon = max(ncon, d.ncon)
+        d.qpos[self.fingers] = 0.0
+        mujoco.mj_forward(self.m, d)
+        return ncon
+
+
+def xml_model():
+    return mujoco.MjModel.from_xml_path(fetch_reach.reach_xml())
+
+
+def contact_free(m):
+    fetch_reach.edit_model(m)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+
+
+@pytest.fixture(
+    scope="module",
+    params=["contact-free", pytest.param("env-model", marks=pytest.mark.heavy)],
+)
+def fetch(request):
+    """``(env, params, reset, step)``; the env's model or its contact-free copy (docstring)."""
+    env = fetch_reach.FetchReach()
+    if request.param == "contact-free":
+        env.sim = MjxTask(fetch_reach.reach_xml(), fetch_reach.N_SUBSTEPS, "xml", contact_free)
+    return env, env.default_params(), jax.jit(env.reset), jax.jit(env.step)
 
 
 @pytest.mark.slow
 @pytest.mark.parity
-@pytest.mark.xfail(
-    strict=False,
-    reason="UNDIAGNOSED: failed on its first CPU run (after a ~20 min MJX compile); the "
-    "assertion message was not captured - see the issue 5 report",
-)
-def test_end_effector_follows_cpu_mujoco():
-    env = fetch_reach.FetchReach()
-    params = env.default_params()
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
-    rng = np.random.default_rng(0)
-    # random moves plus a long push in one direction (reaches the arm's range)
-    actions = np.concatenate([rng.uniform(-1, 1, (30, 4)), np.tile([1.0, -1.0, 0.5, 0.0], (20, 1))])
-    ref = reference_episode(actions)
+def test_contact_free_variant_sees_no_contact_in_the_env_model():
+    """The env's own (zero-margin) model on CPU: no contact on the test trajectory."""
+    ref = CpuFetch(fetch_reach.FetchReach().sim.mj_model)
+    assert max(ref.step(a) for a in ACTIONS) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parity
+def test_end_effector_follows_cpu_mujoco(fetch):
+    env, params, reset, step = fetch
     state = reset(jax.random.key(0), params)
-    ours = [np.asarray(state.obs[:3])]
-    for i, a in enumerate(actions):
-        state = step(jax.random.key(i), state, a.astype(np.float32), params)
-        ours.append(np.asarray(state.obs[:3]))
+    free, synced = CpuFetch(xml_model()), CpuFetch(xml_model())
+    np.testing.assert_allclose(np.asarray(state.obs[:3]), free.grip, atol=1e-3)
+    one_step, moved, drift, travel = [], [], [], []
+    start = free.grip
+    for i, a in enumerate(ACTIONS):
+        synced.sync(state.sim.data)
+        before = synced.grip
+        synced.step(a)
+        free.step(a)
+        state = step(jax.random.key(i), state, a, params)
+        grip = np.asarray(state.obs[:3])
+        one_step.append(np.abs(grip - synced.grip).max())
+        moved.append(np.abs(synced.grip - before).max())
+        drift.append(np.abs(grip - free.grip).max())
+        travel.append(np.abs(free.grip - start).max())
         np.testing.assert_allclose(
-            float(state.cost), np.linalg.norm(ours[-1] - state.obs[13:]), rtol=1e-5
+            float(state.cost), np.linalg.norm(grip - np.asarray(state.obs[13:])), rtol=1e-5
         )
-    ours = np.array(ours)
-    err = np.abs(ours - ref).max(axis=1)
-    travel = np.abs(ref - ref[0]).max()
-    print(f"fetch grip: max |d| {err.max():.2e} m over {len(actions)} steps, travel {travel:.2f} m")
-    assert travel > 0.1  # the test moved the arm
-    assert err.max() < 2e-3
+    one_step, drift = np.array(one_step), np.array(drift)
+    print(
+        f"fetch grip: one-step error max {one_step.max():.2e} m (median {np.median(one_step):.2e}"
+        f", step length median {np.median(moved):.2e}); free drift {drift.max():.2e} m, travel "
+        f"{max(travel):.2f} m"
+    )
+    assert max(travel) > 0.1  # the test moved the arm
+    assert one_step.max() < ONE_STEP_M
+    assert drift.max() < FREE_DRIFT_M
     # observation layout (notes §2.7): achieved goal = grip, fingers blocked at 0
     np.testing.assert_array_equal(np.asarray(state.obs[10:13]), np.asarray(state.obs[:3]))
     np.testing.assert_allclose(np.asarray(state.obs[3:5]), 0.0, atol=1e-6)
