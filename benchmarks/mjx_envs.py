@@ -11,7 +11,10 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 
 Compile time (first call) is reported separately from the steady state (best of
 ``--repeats``). Run on the GPU as ``python -m benchmarks.mjx_envs --out
-benchmarks/results/mjx_envs.json``; ``--tiny`` is a CPU smoke run. Set
+benchmarks/results/mjx_envs.json``; ``--tiny`` is a CPU smoke run. The JSON is rewritten after
+every row, so a job killed by a time limit keeps the rows it finished; ``fetch-reach`` comes
+last because its MJX program (16 convex mesh geoms in contact with floor and table) compiles
+for ~20 minutes on a 2-core CPU (GPU compile time not measured yet). Set
 ``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` field.
 """
 
@@ -182,12 +185,15 @@ def main(argv: list[str] | None = None) -> None:
                 row.update(bench_brax(peer, batch, args.steps, args.repeats) or {})
             print(json.dumps(row), flush=True)
             rows.append(row)
-    result = {"meta": meta(), "rows": rows}
+            _write(args.out, rows)  # after every row: a timed-out GPU job keeps what it measured
     print(markdown(rows))
-    if args.out:
-        os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=2)
+
+
+def _write(path: str | None, rows: list[dict]) -> None:
+    if path:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as f:
+            json.dump({"meta": meta(), "rows": rows}, f, indent=2)
 
 
 if __name__ == "__main__":

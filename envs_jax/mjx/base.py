@@ -13,7 +13,8 @@ Solver variants (issue 5, "Solver settings"):
   gymnasium) uses. For gymnasium's ``half_cheetah.xml`` and ``ant.xml`` that is
   Newton, 100 iterations, 50 line-search steps, tolerance 1e-8.
 * ``"fast"``: Newton, 1 iteration, 4 line-search steps (brax's MJX ant setting).
-  Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_parity.py``.
+  Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_halfcheetah.py``
+  (``test_fast_solver_drift``).
 
 NaN policy (issue 5, "Bad input"): if a physics step produces a non-finite
 ``qpos``/``qvel``/``qacc`` the new ``mjx.Data`` is discarded, the previous (finite)

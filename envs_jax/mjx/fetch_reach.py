@@ -20,6 +20,13 @@ Model changes (the smallest that lets ``mjx.put_model`` load it; platform notes)
 * The weld's relative pose is reset to identity before compiling, as gymnasium-robotics'
   ``reset_mocap_welds`` does at set-up.
 
+Parity (``tests/envs/mjx/test_mjx_fetch.py``): MJX 3.17 and MuJoCo 4.0.1 compute the weld
+constraint's reference acceleration slightly differently (everything else in the constraint
+rows agrees in float64), so from the same state one env step moves the grip by up to ~2 mm
+differently (median 0.4 mm of a 27 mm step), and free runs drift apart by ~1.4 cm per
+50-step episode: the mocap is re-anchored at the current grip every step, so nothing pulls
+them back. That is a MuJoCo-version difference, not a modelling one.
+
 Control law (gymnasium-robotics ``MujocoFetchEnv._set_action`` / ``mocap_set_action``):
 the action ``a`` in ``[-1, 1]^4`` (plus ``params.disturbance`` and Gaussian
 ``params.action_noise``, then clipped to ``[-1, 1]`` as gymnasium-robotics clips

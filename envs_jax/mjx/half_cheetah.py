@@ -33,7 +33,7 @@ root x slide joint, and so do we).
 
 Solver: ``solver="xml"`` (default, = CPU MuJoCo: Newton, 100 iterations, 50 line-search
 steps) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; names ``*-fast``).
-Checked by ``tests/envs/mjx/test_mjx_parity.py`` (MJX vs ``mujoco.mj_step``, and reward /
+Checked by ``tests/envs/mjx/test_mjx_halfcheetah.py`` (MJX vs ``mujoco.mj_step``, and reward /
 safety cost vs gymnasium's own HalfCheetah-v5).
 """
 

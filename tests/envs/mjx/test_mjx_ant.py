@@ -1,11 +1,17 @@
-"""Ant on MJX against CPU MuJoCo and gymnasium's own Ant-v5 (markers parity, slow).
+"""Ant on MJX against CPU MuJoCo and gymnasium's own Ant-v5 (markers parity, slow, heavy).
+
+``heavy``: two MJX Ant programs (elliptic and pyramidal cone) compile for 1.5-3 minutes each
+on the 2-core CPU; the whole file took 6-7 minutes there (``make test-all`` runs it).
+Measured there (jax 0.10.2, mujoco 4.0.1, mjx 3.17): elliptic cone, re-synced for 100 env
+steps, max |dqpos| 9.2e-5 and max |dqvel| 2.3e-3; reward, safety cost, observation and
+termination equal gymnasium's Ant-v5 from the same states within the tolerances below.
 
 MuJoCo 4.0.1 and MJX 3.17 orient the tangent frame of capsule-plane contacts differently.
 With the XML's *pyramidal* friction cone the pyramid edges therefore point in different
 directions and the (both valid) cone approximations give different contact forces: from the
-same state one env step can differ by up to ~0.5 in qvel at contact onset, while steps
+same state one env step can differ by up to ~1.3 in qvel at contact onset, while steps
 without contact agree to float32 precision. With an *elliptic* cone the frame orientation
-does not matter (isotropic friction) and the two agree to ~1e-3 in qvel. So the physics
+does not matter (isotropic friction) and the two agree to ~2e-3 in qvel. So the physics
 parity is asserted tightly on the elliptic-cone model (every other modelling choice is
 shared), and the XML's pyramidal model is checked on its contact-free steps.
 """
@@ -21,7 +27,7 @@ from envs_jax.base import make_state
 from envs_jax.mjx.ant import Ant
 from envs_jax.mjx.base import MjxTask
 
-pytestmark = [pytest.mark.parity, pytest.mark.slow]
+pytestmark = [pytest.mark.parity, pytest.mark.slow, pytest.mark.heavy]
 N_STEPS = 100
 
 
