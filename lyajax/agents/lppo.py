@@ -30,11 +30,7 @@ Choices, thesis (default) vs original code (named option):
   written, also the code): True replaces ``r L(s')`` in the POLICY loss by the pessimistic
   ``max(r L', clip(r, 1 - eps, 1 + eps) L')`` (our construction, neither source), so a
   large lambda cannot push the policy out of PPO's trust region; the multiplier signal
-  ``L_lambda`` stays unclipped. Measured on point-circle (CPU, 160k steps, 16 envs x 64
-  steps, 16 minibatches): unclipped, lambda 2-170 leaves evaluation violations and
-  approx KL up to 5.5 for lambda_lr >= 2; clipped with ``lagrange_lr = 0.5`` the
-  evaluation safety cost is 0 for the seeds tried (``tests/lyajax/test_learning_on_policy``
-  uses that recipe, :func:`cpu_recipe`).
+  ``L_lambda`` stays unclipped.
 - alpha3: adaptive from ``alpha3_init = 1e-9`` up to the bound ``alpha3_max`` (Table 5-1:
   0.8 for Point-Circle, 0.2 for Ant/HalfCheetah/Quadrotor; the table's footnote says "upper
   bound 0.2", the per-env entries are used). Rule eq. (4-13) (``alpha3_rule="thesis"``):
@@ -43,6 +39,24 @@ Choices, thesis (default) vs original code (named option):
   mean episode safety cost (here: of the episodes ended in the rollout; the code uses the
   last 100 episodes) exceeds its running maximum (initially 0), which is then updated, and
   ALWAYS also x1.01. ``alpha3_adaptive=False`` holds alpha3 at the bound.
+
+Small budgets (measured on point-circle, CPU, 160k steps, 16 envs, 20 deterministic
+evaluation episodes; "zero" = final ``eval/safety_cost`` exactly 0):
+
+- thesis defaults (2048 steps per iteration): 1 of 2 seeds zero (other 83). alpha3 needs
+  ~50 iterations to climb from 1e-9 to 0.8 (eq. 4-13), a third of this budget, and
+  lambda (rate 0.05) hardly leaves 1 meanwhile; ``"log_adam"``: 0 of 2 (lambda 0.9-1.2).
+- unclipped, 1024 steps per iteration: ``lagrange_lr`` 0.5, 2 or 5 lets lambda reach
+  30-170 with approx KL up to 5.5 and violations left.
+- ``clip_lyapunov_ratio=True``, ``lagrange_lr=0.2``, 16 envs x 64 steps, 16 minibatches
+  (the recipe of ``tests/lyajax/test_learning_on_policy.py``): 7 of 8 seeds zero with no
+  violation (the 8th ends at 40); ``lagrange_lr`` 0.5: 6 of 8 (2048 steps per
+  iteration: 6 of 8); 0.1: 2 of 4; a constant lambda of 20: 0 of 4 (a larger lambda
+  is not simply better: it widens the policy, entropy 2.8 -> 4.5). At 320k steps the
+  same recipe keeps violations away (6 of 8 seeds) but settles at a small positive cost
+  (0.05-0.8) near the |x| = 2.4 edge, as a Lagrangian equilibrium would.
+- tried and dropped: a baseline ``r (L(s') - L(s))`` in the policy term (0 of 4 zero) and
+  a lambda term that cannot move the log-std (0 of 8).
 """
 
 from __future__ import annotations
@@ -92,7 +106,6 @@ class Config(ppo.Config):
     lyapunov_coef: float = 0.5  # weight of the L loss in the joint loss (code lf_coef)
     clip_lyapunov_loss: bool = False  # PPO2-clipped L loss (code) instead of 0.5 MSE (Alg. 4)
     clip_lyapunov_ratio: bool = False  # pessimistic clip of r in the lambda term (neither source)
-    lyapunov_baseline: bool = False  # policy term r (L' - L) instead of r L' - L (neither source)
     lagrange_update: str = "projected"  # Alg. 4 ascent, or "log_adam" (code, notes §1.6)
     lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
     lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
@@ -163,7 +176,7 @@ def alpha3_update(
     return jnp.minimum(1.01 * alpha3, bound), running_max
 
 
-def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None, baseline=False):
+def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None):
     """Batch mean of ``r(theta) sg[L(s')] - sg[L(s)] + alpha3 b`` (thesis eq. 4-12).
 
     With ``clip_eps`` (``Config.clip_lyapunov_ratio``; neither the thesis nor the code
@@ -175,14 +188,11 @@ def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None, basel
         ``[]`` or None. Returns ``[]``.
     """
     sg = jax.lax.stop_gradient
-    l_s, l_next = sg(lyap), sg(lyap_next)
-    # baseline: r (L' - L) - no change of value at r = 1 nor of the expected gradient there
-    diff = l_next - l_s if baseline else l_next
-    term = r * diff
+    l_next = sg(lyap_next)
+    term = r * l_next
     if clip_eps is not None:
-        term = jnp.maximum(term, jnp.clip(r, 1.0 - clip_eps, 1.0 + clip_eps) * diff)
-    rest = -l_s if not baseline else 0.0
-    return jnp.mean(term + rest + alpha3 * safety_cost)
+        term = jnp.maximum(term, jnp.clip(r, 1.0 - clip_eps, 1.0 + clip_eps) * l_next)
+    return jnp.mean(term - sg(lyap) + alpha3 * safety_cost)
 
 
 def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
@@ -233,13 +243,10 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
             l_s, mb["lyap_old"], mb["lyap_target"], hp.clip_eps, cfg.clip_lyapunov_loss
         )
         b, alpha3 = mb["safety_cost"], duals["alpha3"]
-        delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
-        if cfg.clip_lyapunov_ratio or cfg.lyapunov_baseline:
-            clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
-            delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip, cfg.lyapunov_baseline)
-        else:
-            delta_pi = delta
         sg = jax.lax.stop_gradient
+        delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
+        clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
+        delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip) if clip is not None else delta
         if log_adam:  # code: l_lambda sg(lambda) - sg(l_lambda) log lambda (notes §1.6)
             log_lam = params[LOG_LAGRANGE]
             total = sg(jnp.exp(log_lam)) * delta_pi - sg(delta) * log_lam

@@ -1,12 +1,17 @@
-"""Learning on CPU (marker slow): PPO lowers the per-step cost on cartpole-cost; LPPO on
-point-circle keeps the safety cost far below PPO's at the same budget.
+"""Learning on CPU (marker slow): PPO lowers the per-step cost on cartpole-cost; on
+point-circle PPO violates while LPPO ends with zero safety cost in evaluation.
 
-Budgets (one seed each, 16 envs x 128 steps per iteration, the Table 5-1 / baselines
-defaults otherwise) were chosen from runs with 2 seeds: PPO's point-circle training safety
-cost stays at ~400-550 per episode while LPPO's falls to ~40-75 by 200k steps. Exact zero
-safety cost in evaluation is NOT asserted: at these CPU budgets LPPO with the thesis's
-settings does not reach it reliably (see the module docstring of lyajax.agents.lppo).
+The LPPO recipe (``LPPO_RECIPE``, 16 envs x 64 steps per iteration, 16 minibatches of 64,
+160k steps) differs from the thesis defaults in two named config fields, ``lagrange_lr``
+0.2 (given by neither source) and ``clip_lyapunov_ratio`` (our construction), see the
+docstring of :mod:`lyajax.agents.lppo`. Measured with these exact settings (keys
+``split(key(0), 8)``, CPU): final evaluation safety cost 0 and violation rate 0 for seeds
+0-4, 6 and 7; seed 5 ends at 40 (violation rate 0.8). With the thesis defaults
+(unclipped, ``lagrange_lr`` 0.05, 2048 steps per iteration) 1 of 2 seeds ends at 0 and
+the other at 83. So the test runs 4 seeds in one vmapped program and asserts 3 of 4.
 """
+
+import dataclasses
 
 import jax
 import numpy as np
@@ -18,23 +23,27 @@ from lyajax.train.on_policy import OnPolicyConfig, make_train
 
 pytestmark = pytest.mark.slow
 
+LPPO_RECIPE = dict(clip_lyapunov_ratio=True, lagrange_lr=0.2, num_minibatches=16)
+POINT_CIRCLE_LOOP = dict(num_envs=16, unroll_length=64)
 
-def _train(name, module, total, seed=0):
+
+def _train(name, module, total, seeds=1, config=None, **loop_kwargs):
     env, params = envs_jax.make(name)
-    agent = module.make(env.obs_size, env.action_size, module.default_config(name))
-    loop = OnPolicyConfig(
-        num_envs=16, unroll_length=128, total_steps=total, eval_every=total // 5, eval_episodes=20
-    )
+    cfg = config or module.default_config(name)
+    agent = module.make(env.obs_size, env.action_size, cfg)
+    loop_kwargs = {"num_envs": 16, "unroll_length": 128, **loop_kwargs}
+    loop = OnPolicyConfig(total_steps=total, eval_every=total // 5, eval_episodes=20, **loop_kwargs)
     trainer = make_train(env, params, agent, loop)
-    _, metrics = jax.jit(trainer.train)(jax.random.key(seed))
-    return {k: np.asarray(v) for k, v in metrics.items()}
+    keys = jax.random.split(jax.random.key(0), seeds)
+    _, metrics = jax.jit(jax.vmap(trainer.train))(keys)
+    return {k: np.asarray(v) for k, v in metrics.items()}  # [seeds, evals]
 
 
 def test_ppo_improves_on_cartpole_cost():
     # reward = -c with failure terminations: the episode sum rewards falling early, so the
     # per-step cost c = (x/10)^2 + 20 (theta/theta_thr)^2 of the evaluation is what must fall
     m = _train("cartpole-cost", ppo, 100_000)
-    per_step = m["eval/cost"] / np.maximum(m["eval/length"], 1.0)
+    per_step = (m["eval/cost"] / np.maximum(m["eval/length"], 1.0))[0]
     assert np.isfinite(per_step).all()
     # measured (seed 0): 0.139 -> 0.102, 0.090, 0.099, 0.108 (all episodes last 250 steps);
     # centring the cart from x ~ U(-5, 5) needs more than 1e5 steps, so the margin is 15%
@@ -43,19 +52,28 @@ def test_ppo_improves_on_cartpole_cost():
 
 @pytest.fixture(scope="module")
 def point_circle_runs():
-    return _train("point-circle", ppo, 160_000), _train("point-circle", lppo, 160_000)
+    total = 160_000
+    ppo_cfg = dataclasses.replace(ppo.default_config("point-circle"), num_minibatches=16)
+    lppo_cfg = dataclasses.replace(lppo.default_config("point-circle"), **LPPO_RECIPE)
+    m_ppo = _train("point-circle", ppo, total, 1, ppo_cfg, **POINT_CIRCLE_LOOP)
+    m_lppo = _train("point-circle", lppo, total, 4, lppo_cfg, **POINT_CIRCLE_LOOP)
+    return m_ppo, m_lppo
 
 
 def test_ppo_violates_on_point_circle(point_circle_runs):
     m, _ = point_circle_runs
-    assert m["eval/violation_rate"][-1] > 0.5
-    assert m["eval/safety_cost"][-1] > 50.0
+    assert m["eval/violation_rate"][0, -1] > 0.5
+    assert m["eval/safety_cost"][0, -1] > 50.0
 
 
-def test_lppo_keeps_safety_cost_far_below_ppo(point_circle_runs):
-    m_ppo, m_lppo = point_circle_runs
-    ppo_cost = m_ppo["train/episode_safety_cost"][-2:].mean()
-    lppo_cost = m_lppo["train/episode_safety_cost"][-2:].mean()
-    assert lppo_cost < 0.3 * ppo_cost, (lppo_cost, ppo_cost)
-    assert m_lppo["eval/safety_cost"][-1] < 0.3 * m_ppo["eval/safety_cost"][-1]
-    assert m_lppo["train/alpha3"][-1] > 1e-3  # the eq. (4-13) schedule has climbed
+def test_lppo_ends_with_zero_safety_cost_in_evaluation(point_circle_runs):
+    m_ppo, m = point_circle_runs
+    final_cost, final_viol = m["eval/safety_cost"][:, -1], m["eval/violation_rate"][:, -1]
+    assert np.sum(final_cost == 0.0) >= 3, final_cost  # b = 0 at every step of 20 episodes
+    assert np.sum(final_viol == 0.0) >= 3, final_viol
+    # and far below PPO in training too, with the eq. (4-13) schedule at its bound
+    lppo_train = np.median(m["train/episode_safety_cost"][:, -2:].mean(axis=1))
+    ppo_train = m_ppo["train/episode_safety_cost"][0, -2:].mean()
+    assert lppo_train < 0.3 * ppo_train, (lppo_train, ppo_train)
+    np.testing.assert_allclose(m["train/alpha3"][:, -1], 0.8, rtol=1e-5)
+    assert np.all(m["train/lagrange_multiplier"][:, -1] > 1.0)  # lambda has grown from 1
