@@ -46,6 +46,8 @@ evaluation episodes; "zero" = final ``eval/safety_cost`` exactly 0):
 - thesis defaults (2048 steps per iteration): 1 of 2 seeds zero (other 83). alpha3 needs
   ~50 iterations to climb from 1e-9 to 0.8 (eq. 4-13), a third of this budget, and
   lambda (rate 0.05) hardly leaves 1 meanwhile; ``"log_adam"``: 0 of 2 (lambda 0.9-1.2).
+  At 480k steps the thesis defaults give 0 of 4 seeds zero (final costs 0.002-6, no
+  violation in 2 of 4, lambda 1-1.9): a GPU run at the code's 5e6 steps is the open check.
 - unclipped, 1024 steps per iteration: ``lagrange_lr`` 0.5, 2 or 5 lets lambda reach
   30-170 with approx KL up to 5.5 and violations left.
 - ``clip_lyapunov_ratio=True``, ``lagrange_lr=0.2``, 16 envs x 64 steps, 16 minibatches
