@@ -4,7 +4,12 @@ Tolerances (float32 MJX vs float64 MuJoCo, re-synced every env step of 5 substep
 1e-4 and qvel 2e-3 absolute. A float32 step has ~1e-7 relative rounding; the Newton solve
 and five substeps of stiff contact amplify this to the measured ~1e-5 (qpos) / ~1e-4 (qvel),
 so the bounds leave a x10 margin while still catching any modelling difference (a wrong
-frame_skip, ctrl mapping or solver option gives errors of order 1e-2 to 1).
+frame_skip, ctrl mapping or solver option gives errors of order 1e-2 to 1). Measured (CPU,
+jax 0.10.2, mujoco 4.0.1, mjx 3.17): qpos 5.7e-6, qvel 1.6e-4 over 100 re-synced steps.
+
+CI: everything here but the cost-variant test (a second compiled program, marker ``heavy``)
+runs by default; with the Fetch checks the default MJX tests took 111 s of CPU (165 s wall
+on the shared 2-core machine).
 """
 
 import gymnasium as gym
@@ -13,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs_jax.base import make_state
 from envs_jax.mjx.half_cheetah import HalfCheetah
 
 pytestmark = pytest.mark.parity
@@ -32,15 +38,21 @@ def gym_cheetah():
     return g
 
 
-def fast_state(env, seed, vx):
-    """A state with forward speed ``vx`` (like notes §2.5 ``recovery_init``)."""
+def fast_state(env, template, seed, vx):
+    """A state with forward speed ``vx`` (like notes §2.5 ``recovery_init``).
+
+    Only qpos and qvel are written, into the ``mjx.Data`` of ``template`` (a reset state):
+    ``mjx.step`` recomputes every derived quantity from them and the HalfCheetah signals read
+    nothing else, so the (eager, on CPU minutes-slow) ``mjx.forward`` of ``init_data`` is not
+    needed.
+    """
     rng = np.random.default_rng(seed)
     qpos = np.asarray(env.init_qpos) + rng.uniform(-0.1, 0.1, env.nq)
     qvel = 0.1 * rng.normal(size=env.nv)
     qvel[0] = vx
-    from envs_jax.base import make_state
-
-    data = env.sim.init_data(qpos.astype(np.float32), qvel.astype(np.float32))
+    data = template.sim.replace(
+        qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32)
+    )
     return make_state(env._obs(data), data, info=env._info(0.0, False, False, False))
 
 
@@ -59,12 +71,13 @@ def test_physics_matches_mj_step(safe, resync_parity):
 
 def test_reward_and_safety_cost_match_gymnasium(safe, gym_cheetah):
     """From the same states, our r and b equal gymnasium's reward and eq. 5-9 on its x_velocity."""
-    env, params, _, step = safe
+    env, params, reset, step = safe
+    template = reset(jax.random.key(0), params)
     g = gym_cheetah
     rng = np.random.default_rng(1)
     checked_unsafe = 0
     for episode, vx in enumerate((0.0, 4.0, -4.5)):
-        state = fast_state(env, episode, vx)
+        state = fast_state(env, template, episode, vx)
         for i in range(20):
             a = rng.uniform(-1, 1, 6).astype(np.float32)
             g.set_state(
@@ -87,14 +100,16 @@ def test_reward_and_safety_cost_match_gymnasium(safe, gym_cheetah):
     assert checked_unsafe >= 5  # the safety cost was exercised, not only its zero branch
 
 
-def test_cost_variant_tracking_cost_and_thigh_termination(gym_cheetah):
+@pytest.mark.heavy  # a second HalfCheetah program (the cost task): ~1 more minute of compile
+def test_cost_variant_tracking_cost_and_thigh_termination(safe, gym_cheetah):
     """halfcheetah-cost: c = (v - 1)^2 with gymnasium's v; terminated iff |obs[2]| > pi/2."""
     env = HalfCheetah("cost")
     params = env.default_params()
     step = jax.jit(env.step)
     g = gym_cheetah
     rng = np.random.default_rng(2)
-    state = fast_state(env, 3, 2.0)
+    template = safe[2](jax.random.key(0), safe[1])
+    state = fast_state(env, template, 3, 2.0)
     for i in range(15):
         a = rng.uniform(-1, 1, 6).astype(np.float32)
         sync(g, state)
