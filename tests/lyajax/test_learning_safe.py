@@ -59,12 +59,17 @@ final lambda                           9.4, 50          -
 Reliability (same settings, key 1, 4 seeds, 500 safe-start episodes each): 3 seeds had
 0 violations and full-length episodes; one (lambda sank to 0.6 at 16k steps and only
 reached 7 by 4e4) crossed x = 4 in 2% of them, so about 1 seed in 6 needs more than 4e4
-steps. CPU time: ~130 s LSAC + ~90 s SAC, compile included (2 loaded cores).
+steps.
+
+Runtime: the two programs run in two threads; 3 passed in 127 s wall (206 s CPU, compile
+included) on the 2-core machine at a load of ~1.5; 430 s wall when run one after the
+other on the same cores shared with a load of ~9.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import numpy as np
@@ -136,14 +141,24 @@ def sac_config() -> sac.Config:
 
 
 @pytest.fixture(scope="module")
-def lsac_runs():
-    return _train(lsac, lsac_config(), BUDGET)
+def runs():
+    """Both programs, compiled and run in two threads (one per core on the CI machine)."""
+    assert sac_config().objective == "reward"
+    make(ENV)  # load the registry here: its lazy first-use import is not thread-safe
+    jobs = {"lsac": (lsac, lsac_config(), BUDGET), "sac": (sac, sac_config(), SAC_BUDGET)}
+    with ThreadPoolExecutor(len(jobs)) as pool:
+        futures = {name: pool.submit(_train, *job) for name, job in jobs.items()}
+        return {name: f.result() for name, f in futures.items()}
 
 
 @pytest.fixture(scope="module")
-def sac_runs():
-    assert sac_config().objective == "reward"
-    return _train(sac, sac_config(), SAC_BUDGET)
+def lsac_runs(runs):
+    return runs["lsac"]
+
+
+@pytest.fixture(scope="module")
+def sac_runs(runs):
+    return runs["sac"]
 
 
 def _summary(m):
