@@ -13,8 +13,8 @@ Compile time (first call) is reported separately from the steady state (best of
 ``--repeats``). Run on the GPU as ``python -m benchmarks.mjx_envs --out
 benchmarks/results/mjx_envs.json``; ``--tiny`` is a CPU smoke run. The JSON is rewritten after
 every row, so a job killed by a time limit keeps the rows it finished; ``fetch-reach`` comes
-last because its MJX program (16 convex mesh geoms in contact with floor and table) compiles
-for ~20 minutes on a 2-core CPU (GPU compile time not measured yet). Set
+last because its MJX programs (16 convex mesh geoms in contact with floor and table) take
+minutes to compile (5.6 CPU-minutes for reset + step on the 2-core CPU; GPU not measured yet). Set
 ``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` field.
 """
 

@@ -32,12 +32,11 @@ termination except a NaN state (notes §2.11).
 
 Solver: ``"xml"`` (default: Newton, 100 iterations, 50 line-search steps, RK4 as in CPU
 MuJoCo) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; the integrator stays RK4).
-Checked by ``tests/envs/mjx/test_mjx_ant.py`` (marker ``heavy``: two MJX compiles of
-minutes on CPU): MJX vs ``mujoco.mj_step`` re-synced every step (elliptic-cone copy of the
-model: qpos 9e-5, qvel 2.3e-3; the XML's pyramidal cone differs at contact onsets because
-MuJoCo 4.0.1 and MJX 3.17 orient capsule-plane contact frames differently), and reward,
-safety cost, observation and termination vs gymnasium's own ``Ant-v5``
-(``include_cfrc_ext_in_observation=True``) from the same states.
+Checked by ``tests/envs/mjx/test_mjx_ant.py``: MJX vs ``mujoco.mj_step`` re-synced every
+step (elliptic-cone copy of the model: qpos 9e-5, qvel 2.3e-3; the XML's pyramidal cone
+differs at contact onsets because MuJoCo 4.0.1 and MJX 3.17 orient capsule-plane contact
+frames differently), and reward, safety cost, observation and termination vs gymnasium's own
+``Ant-v5`` (``include_cfrc_ext_in_observation=True``) from the same states.
 """
 
 from __future__ import annotations

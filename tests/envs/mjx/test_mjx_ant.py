@@ -1,10 +1,11 @@
-"""Ant on MJX against CPU MuJoCo and gymnasium's own Ant-v5 (markers parity, slow, heavy).
+"""Ant on MJX against CPU MuJoCo and gymnasium's own Ant-v5 (markers parity, slow).
 
-``heavy``: two MJX Ant programs (elliptic and pyramidal cone) compile for 1.5-3 minutes each
-on the 2-core CPU; the whole file took 6-7 minutes there (``make test-all`` runs it).
-Measured there (jax 0.10.2, mujoco 4.0.1, mjx 3.17): elliptic cone, re-synced for 100 env
-steps, max |dqpos| 9.2e-5 and max |dqvel| 2.3e-3; reward, safety cost, observation and
-termination equal gymnasium's Ant-v5 from the same states within the tolerances below.
+CPU cost (2 cores): the elliptic-cone tests share one compiled step and take ~35 s; the
+pyramidal-cone test compiles a second program (~75 s) and is marked ``heavy``; the whole
+file took 128 s of CPU (110 s wall). Measured there (jax 0.10.2, mujoco 4.0.1, mjx 3.17):
+elliptic cone, re-synced for 100 env steps, max |dqpos| 9.2e-5 and max |dqvel| 2.3e-3;
+reward, safety cost, observation and termination equal gymnasium's Ant-v5 from the same
+states within the tolerances below.
 
 MuJoCo 4.0.1 and MJX 3.17 orient the tangent frame of capsule-plane contacts differently.
 With the XML's *pyramidal* friction cone the pyramid edges therefore point in different
@@ -27,7 +28,7 @@ from envs_jax.base import make_state
 from envs_jax.mjx.ant import Ant
 from envs_jax.mjx.base import MjxTask
 
-pytestmark = [pytest.mark.parity, pytest.mark.slow, pytest.mark.heavy]
+pytestmark = [pytest.mark.parity, pytest.mark.slow]
 N_STEPS = 100
 
 
@@ -40,6 +41,9 @@ def ant_elliptic():
     env = Ant("safe")
     env.sim = MjxTask(env.sim.xml_path, env.frame_skip, "xml", edit=elliptic)
     params = env.default_params()
+    # env.sim now holds the edited model: rebind the jitted init_data to it (one compile of
+    # mjx.forward instead of an eager one per start state, which costs about a minute on CPU)
+    env.init = jax.jit(env.sim.init_data)
     return env, params, jax.jit(env.step)
 
 
@@ -57,10 +61,12 @@ def gym_ant():
 
 
 def start_state(env, seed):
+    """gymnasium v5's reset distribution (notes §2.4) with our ``init_data`` (= ``set_state``)."""
     rng = np.random.default_rng(seed)
     qpos = np.asarray(env.init_qpos) + rng.uniform(-0.1, 0.1, env.nq)
     qvel = 0.1 * rng.normal(size=env.nv)
-    data = env.sim.init_data(qpos.astype(np.float32), qvel.astype(np.float32))
+    init = getattr(env, "init", env.sim.init_data)
+    data = init(qpos.astype(np.float32), qvel.astype(np.float32))
     obs = env._obs(data, jnp.zeros((env.nbody, 6)))
     return make_state(obs, data, info=env._info(0.0, False, False, False))
 
@@ -129,7 +135,7 @@ def test_unhealthy_torso_height_terminates_like_gymnasium(ant_elliptic, gym_ant)
     ]
     for z, p, g, want in cases:
         qpos[2] = z
-        data = env.sim.init_data(qpos.astype(np.float32), qvel.astype(np.float32))
+        data = env.init(qpos.astype(np.float32), qvel.astype(np.float32))
         obs = env._obs(data, jnp.zeros((env.nbody, 6)))
         state = make_state(obs, data, info=env._info(0.0, False, False, False))
         g.set_state(np.asarray(data.qpos, np.float64), np.asarray(data.qvel, np.float64))
@@ -140,6 +146,7 @@ def test_unhealthy_torso_height_terminates_like_gymnasium(ant_elliptic, gym_ant)
         assert float(nxt.info["nan_state"]) == 0.0
 
 
+@pytest.mark.heavy  # a second Ant program: ~75 s more compile on CPU
 def test_xml_pyramidal_cone_contact_free_steps_match(resync_parity):
     env = Ant("safe")
     params = env.default_params()

@@ -19,10 +19,12 @@ together: they drift apart by ~1.4 cm over the episode (measured), while that te
 tests), and the free run; both bounds are the measured values with margin.
 
 Compile cost: the env's model keeps robot-floor and robot-table contacts (16 convex mesh
-geoms), and its MJX step compiles for ~20 minutes on a 2-core CPU: that variant is marked
-``heavy``. The default run uses the same model with contacts disabled; on this trajectory CPU
-MuJoCo on the env's (zero-margin) model has no contact in any substep (asserted), so dropping
-the contact pipeline changes the compiled program, not the physics compared.
+geoms); its reset and step took 5.6 minutes of CPU (15 minutes wall on the shared 2-core
+machine; one compile alone 6.9 minutes wall), so that variant is marked ``heavy``. It passed
+there with the same numbers as the contact-free one. The default run uses the same model
+with contacts disabled; on this trajectory CPU MuJoCo on the env's (zero-margin) model has
+no contact in any substep (asserted), so dropping the contact pipeline changes the compiled
+program, not the physics compared.
 """
 
 import importlib.util

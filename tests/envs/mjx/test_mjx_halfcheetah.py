@@ -8,8 +8,7 @@ frame_skip, ctrl mapping or solver option gives errors of order 1e-2 to 1). Meas
 jax 0.10.2, mujoco 4.0.1, mjx 3.17): qpos 5.7e-6, qvel 1.6e-4 over 100 re-synced steps.
 
 CI: everything here but the cost-variant test (a second compiled program, marker ``heavy``)
-runs by default; with the Fetch checks the default MJX tests took 111 s of CPU (165 s wall
-on the shared 2-core machine).
+runs by default.
 """
 
 import gymnasium as gym
