@@ -56,10 +56,21 @@ safe-start safety cost / episode       0.005, 0.019     25.5, 7.2
 final lambda                           9.4, 50          -
 =====================================  ===============  ================
 
-Reliability (same settings, key 1, 4 seeds, 500 safe-start episodes each): 3 seeds had
-0 violations and full-length episodes; one (lambda sank to 0.6 at 16k steps and only
-reached 7 by 4e4) crossed x = 4 in 2% of them, so about 1 seed in 6 needs more than 4e4
-steps.
+Reliability (same settings, other keys; the test pins key 0, where every assertion holds):
+
+* key 1, 4 seeds, LSAC only, 500 safe-start episodes each: 3 seeds 0 violations and full
+  length; 1 seed (lambda sank to 0.6 at 16k steps, reached only 7 by 4e4) crossed x = 4 in
+  2% of them.
+* key 2, 4 seeds, the test's evaluations: LSAC safe-start violation rate 0, 0, 0.04, 0
+  (safety cost/episode 0.20, 0.07, 0.64, 0.12), but mean lengths 208, 184, 248, 245
+  (trainer eval 222, 204, 244.5, 232): two seeds still drop the pole from starts near
+  x = 0, where even the upright reward is negative (-5 per step at x = 0) - reward-SAC
+  learns that part no faster. Reward-SAC safe-start violation rate 0.11, 0.03, 0.0, 0.07
+  (safety cost 4.3, 1.4, 0.17, 1.4): with the code's weights the reward's pull past x = 4
+  is weak (+2 per step for x = 6 over x = 4, against up to +20 for the angle term).
+* So at 4e4 steps all assertions hold for 3 of the 6 seeds measured with both agents (key 0:
+  2 of 2, key 2: 1 of 4). The test pins key 0; a different jax/XLA numerics path is a
+  fresh draw and may need another key or a larger budget.
 
 Runtime: the two programs run in two threads; 3 passed in 127 s wall (206 s CPU, compile
 included) on the 2-core machine at a load of ~1.5; 430 s wall when run one after the
