@@ -7,8 +7,7 @@ so the bounds leave a x10 margin while still catching any modelling difference (
 frame_skip, ctrl mapping or solver option gives errors of order 1e-2 to 1). Measured (CPU,
 jax 0.10.2, mujoco 4.0.1, mjx 3.17): qpos 5.7e-6, qvel 1.6e-4 over 100 re-synced steps.
 
-CI: everything here but the cost-variant test (a second compiled program, marker ``heavy``)
-runs by default.
+CI: all of it runs by default (the cost-variant test compiles a second program: ~20 s).
 """
 
 import gymnasium as gym
@@ -99,7 +98,6 @@ def test_reward_and_safety_cost_match_gymnasium(safe, gym_cheetah):
     assert checked_unsafe >= 5  # the safety cost was exercised, not only its zero branch
 
 
-@pytest.mark.heavy  # a second HalfCheetah program (the cost task): ~1 more minute of compile
 def test_cost_variant_tracking_cost_and_thigh_termination(safe, gym_cheetah):
     """halfcheetah-cost: c = (v - 1)^2 with gymnasium's v; terminated iff |obs[2]| > pi/2."""
     env = HalfCheetah("cost")
