@@ -68,6 +68,10 @@ Reliability (same settings, other keys; the test pins key 0, where every asserti
   learns that part no faster. Reward-SAC safe-start violation rate 0.11, 0.03, 0.0, 0.07
   (safety cost 4.3, 1.4, 0.17, 1.4): with the code's weights the reward's pull past x = 4
   is weak (+2 per step for x = 6 over x = 4, against up to +20 for the angle term).
+* key 2, 4 seeds, 8e4 steps: LSAC balances in all (safe-start length 241-250) and has
+  safe-start violation rate 0.01, 0.72, 0, 0 (the 0.72 seed drifts to x > 4 with lambda
+  ~44); reward-SAC 0.13, 0.08, 0.40, 0.14. Doubling the budget fixes balancing and SAC's
+  violations but not LSAC's occasional bad seed (2 of 4 pass everything).
 * So at 4e4 steps all assertions hold for 3 of the 6 seeds measured with both agents (key 0:
   2 of 2, key 2: 1 of 4). The test pins key 0; a different jax/XLA numerics path is a
   fresh draw and may need another key or a larger budget.
