@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -61,13 +62,16 @@ def _as_leaf(old, new):
 
 
 _LOADED = False
+_LOCK = threading.Lock()
 
 
 def _ensure_builtin() -> None:
+    """Import the built-in env packages once; thread-safe (a second thread waits)."""
     global _LOADED
-    if not _LOADED:
-        _LOADED = True
-        from envs_jax import (
-            classic,  # noqa: F401  (registers on import)
-            mjx,  # noqa: F401  (registers lazily: imports mujoco on make)
-        )
+    if _LOADED:
+        return
+    with _LOCK:
+        if not _LOADED:
+            from envs_jax import classic, mjx  # noqa: F401  (register on import; mjx lazily)
+
+            _LOADED = True

@@ -127,3 +127,10 @@ def soft_update(target, online, tau: jax.Array):
 def batched(fn, *static):
     """vmap ``fn(params, obs, action, *static)`` over a batch of ``(obs, action)``."""
     return jax.vmap(lambda p, o, a: fn(p, o, a, *static), in_axes=(None, 0, 0))
+
+
+def default_objective(env_name: str) -> str:
+    """``"reward"`` for the thesis's CMDP tasks (names with ``-safe``, and Point-Circle,
+    thesis §5-1-2), ``"cost"`` for its MDP tasks: the baselines maximise the reward of a
+    CMDP task and minimise the cost of an MDP task (thesis §5-6)."""
+    return "reward" if ("-safe" in env_name or env_name.startswith("point-circle")) else "cost"

@@ -119,7 +119,7 @@ def default_config(env_name: str, *, source: str = "code", objective: str | None
     ``source="han"`` is HAN's cost-DDPG noise 1.0 (notes §1.9).
     """
     check_choice("ddpg.default_config", "source", source, ("code", "han"))
-    obj = objective or ("reward" if env_name.endswith("-safe") else "cost")
+    obj = objective or C.default_objective(env_name)
     return Config(objective=obj, noise_std=1.0 if source == "han" else 0.1)
 
 

@@ -134,8 +134,8 @@ class Config:
 
 
 def default_config(env_name: str, *, objective: str | None = None) -> Config:
-    """Code defaults (module docstring); objective reward on ``-safe`` envs, else cost."""
-    return Config(objective=objective or ("reward" if env_name.endswith("-safe") else "cost"))
+    """Code defaults (module docstring); objective: ``common.default_objective``."""
+    return Config(objective=objective or C.default_objective(env_name))
 
 
 def default_train_config(env_name: str):

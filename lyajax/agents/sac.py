@@ -108,11 +108,12 @@ class Config:
 def default_config(env_name: str, *, source: str = "thesis", objective: str | None = None):
     """Defaults for ``env_name``: [27] via thesis §5-6-1, or the code's (notes §1.3).
 
-    ``objective`` defaults to ``"reward"`` for CMDP envs (names ending ``-safe``) and
-    ``"cost"`` otherwise. Target entropy: -1 for CartPole (Table 5-3), else -dim(A).
+    ``objective``: ``"reward"`` on CMDP envs, ``"cost"`` on MDP envs
+    (:func:`lyajax.agents.common.default_objective`). Target entropy: -1 for CartPole
+    (Table 5-3), else -dim(A).
     """
     check_choice("sac.default_config", "source", source, ("thesis", "code"))
-    obj = objective or ("reward" if env_name.endswith("-safe") else "cost")
+    obj = objective or C.default_objective(env_name)
     ent = -1.0 if "cartpole" in env_name else None
     if source == "code":
         return Config(objective=obj, lr_actor=1e-4, lr_alpha=1e-4, gamma=0.995, target_entropy=ent)

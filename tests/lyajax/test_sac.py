@@ -101,3 +101,16 @@ def test_default_configs():
         sac.Config(gamma=1.0)
     with pytest.raises(ValueError, match=r"SACConfig.lr_critic = -1"):
         sac.Config(lr_critic=-1)
+
+
+@pytest.mark.parametrize(
+    "env_name, objective",
+    [("cartpole-cost", "cost"), ("car", "cost"), ("cartpole-safe", "reward"),
+     ("cartpole-safe-eq52", "reward"), ("point-circle", "reward"), ("ant-safe-fast", "reward")],
+)  # fmt: skip
+def test_default_objective_follows_the_task_kind(env_name, objective):
+    from lyajax.agents import ddpg, lddpg
+
+    assert sac.default_config(env_name).objective == objective
+    assert ddpg.default_config(env_name).objective == objective
+    assert lddpg.default_config(env_name).objective == objective
