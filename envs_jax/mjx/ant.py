@@ -47,7 +47,7 @@ import jax
 import jax.numpy as jnp
 
 from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import MjxTask, guard_nan, package_asset
+from envs_jax.mjx.base import MjxTask, control_from_action, guard_nan, package_asset
 
 
 class AntParams(NamedTuple):
@@ -148,10 +148,7 @@ class Ant:
 
     def physical_action(self, key, action, params) -> jax.Array:
         """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp)."""
-        lo, hi = f32(self.sim.ctrl_low), f32(self.sim.ctrl_high)
-        ctrl = lo + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
-        noise = params.action_noise * jax.random.normal(key, ctrl.shape, jnp.float32)
-        return ctrl + params.disturbance + noise
+        return control_from_action(key, self.sim, action, params)
 
     def step(self, key, state: EnvState, action, params: AntParams) -> EnvState:
         action = check_action(action, self.action_size, self.name)

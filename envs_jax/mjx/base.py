@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs_jax.base import f32
+
 #: Solver variants: ``None`` keeps the XML's options (= CPU MuJoCo).
 SOLVERS: dict[str, dict | None] = {
     "xml": None,
@@ -212,3 +214,15 @@ def site_linvel(task: MjxTask, data: Any, site: int) -> jax.Array:
     root = int(task.mj_model.body_rootid[body])
     w, v = data.cvel[body, :3], data.cvel[body, 3:]
     return v + jnp.cross(w, data.site_xpos[site] - data.subtree_com[root])
+
+
+def control_from_action(key: jax.Array, task: MjxTask, action: jax.Array, params: Any) -> jax.Array:
+    """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp).
+
+    Linear map onto the actuators' ctrlrange, plus ``params.disturbance`` and Gaussian
+    ``params.action_noise`` (std in control units; 0 = off), both in control units.
+    """
+    lo, hi = f32(task.ctrl_low), f32(task.ctrl_high)
+    ctrl = lo + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
+    noise = params.action_noise * jax.random.normal(key, ctrl.shape, jnp.float32)
+    return ctrl + params.disturbance + noise
