@@ -6,8 +6,14 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 * ``raw``: ``--steps * frame_skip`` vmapped ``mjx.step`` calls on the *same* ``mjx.Model``
   (same solver options), i.e. the physics limit for that model and card, divided by
   ``frame_skip`` to give env steps/s; ``ratio`` = ours / raw (issue 5 goal: >= 0.8 at 4096);
-* ``brax``: brax's own MJX ``ant`` / ``halfcheetah`` env at the same batch, if brax is
-  importable (optional; never a dependency of envs_jax).
+* ``brax_matched``: brax's own MJX ``ant`` / ``halfcheetah`` env at the same batch with OUR
+  model's solver options copied onto brax's model (``MATCHED_OPTS``: solver, iterations,
+  line-search steps, integrator, cone, tolerance) -- the issue's "same solver settings";
+  brax's robot differs from gymnasium's (its ant collides only 4 foot spheres with the floor,
+  gymnasium's every capsule), so at ``--brax-raw-batches`` brax's raw ``mjx.step`` rate is
+  recorded too and ``brax_matched_ratio_to_raw`` is brax's task overhead beside ours;
+* ``brax_own``: the same brax env with brax's own solver settings (at ``--brax-own-batches``).
+  brax is optional (never a dependency of envs_jax).
 
 Compile time (first call) is reported separately from the steady state (best of
 ``--repeats``). Run on the GPU as ``python -m benchmarks.mjx_envs --out
@@ -110,13 +116,43 @@ def bench_raw(task, batch: int, steps: int, repeats: int) -> dict:
     }
 
 
-def bench_brax(peer: str, batch: int, steps: int, repeats: int) -> dict | None:
-    """brax's own MJX env (optional); None if brax is not importable."""
+#: Solver options copied from our model onto brax's for the same-solver comparison.
+MATCHED_OPTS = ("solver", "iterations", "ls_iterations", "integrator", "cone", "tolerance")
+
+
+def matched_sys(brax_sys, our_model):
+    """brax's ``System`` with our model's solver options (robot, contacts, dt stay brax's)."""
+    cur = brax_sys.opt
+    new = {}
+    for k in MATCHED_OPTS:
+        v = getattr(our_model.opt, k)
+        old = getattr(cur, k)
+        new[f"opt.{k}"] = v if hasattr(old, "shape") else type(old)(int(v))
+    return brax_sys.tree_replace(new)
+
+
+def _opt_name(v) -> str:
+    return getattr(v, "name", None) or str(v)
+
+
+def bench_brax(
+    peer: str, batch: int, steps: int, repeats: int, our_model=None, raw: bool = False
+) -> dict | None:
+    """brax's own MJX env (optional); None if brax is not importable.
+
+    With ``our_model`` brax's model takes our solver options (``MATCHED_OPTS``; keys
+    ``brax_matched_*``), else brax's own settings (``brax_own_*``). ``raw`` adds the raw
+    ``mjx.step`` rate of brax's model, so brax's task overhead can be read beside ours.
+    """
     try:
         from brax import envs as brax_envs
     except Exception:  # noqa: BLE001 - any import failure means "no peer"
         return None
     env = brax_envs.get_environment(peer, backend="mjx")
+    tag = "brax_own"
+    if our_model is not None:
+        env.sys = matched_sys(env.sys, our_model)
+        tag = "brax_matched"
     keys = jax.random.split(jax.random.key(0), batch)
     states = jax.jit(jax.vmap(env.reset))(keys)
 
@@ -130,11 +166,45 @@ def bench_brax(peer: str, batch: int, steps: int, repeats: int) -> dict | None:
         return jax.lax.scan(body, states, jax.random.split(key, steps))
 
     first, best = _time(run, states, jax.random.key(1), repeats=repeats)
-    return {
-        "brax_env": peer,
-        "brax_compile_s": first - best,
-        "brax_env_steps_per_s": batch * steps / best,
+    out = {
+        f"{tag}_env": peer,
+        f"{tag}_solver": {k: _opt_name(getattr(env.sys.opt, k)) for k in MATCHED_OPTS},
+        f"{tag}_compile_s": first - best,
+        f"{tag}_env_steps_per_s": batch * steps / best,
     }
+    if raw:
+        out.update(_brax_raw(env, states, batch, steps, repeats, tag))
+        raw_rate = out[f"{tag}_raw_env_steps_per_s"]
+        out[f"{tag}_ratio_to_raw"] = out[f"{tag}_env_steps_per_s"] / raw_rate
+    return out
+
+
+def _brax_raw(env, states, batch: int, steps: int, repeats: int, tag: str) -> dict:
+    """Raw vmapped ``mjx.step`` on brax's (possibly re-solvered) model from its reset states."""
+    from mujoco import mjx
+
+    n = steps * env._n_frames  # noqa: SLF001 - brax keeps frame_skip private
+
+    @jax.jit
+    def run(d):
+        def body(d, _):
+            return jax.vmap(mjx.step, in_axes=(None, 0))(env.sys, d), None
+
+        return jax.lax.scan(body, d, None, length=n)[0].qpos.sum()
+
+    data = states.pipeline_state
+    first, best = _time(run, data, repeats=repeats)
+    return {
+        f"{tag}_raw_env_steps_per_s": batch * steps / best,
+        f"{tag}_frame_skip": int(env._n_frames),  # noqa: SLF001
+    }
+
+
+def envs_jax_model(name: str):
+    """The ``mjx.Model`` of one of our tasks (its solver options are copied onto brax's)."""
+    import envs_jax
+
+    return envs_jax.make(name)[0].unwrapped.sim.model
 
 
 def meta() -> dict:
@@ -150,17 +220,24 @@ def meta() -> dict:
     }
 
 
+def _g(r: dict, key: str, fmt: str = ".3g") -> str:
+    v = r.get(key)
+    return "-" if v is None else format(v, fmt)
+
+
 def markdown(rows: list[dict]) -> str:
     lines = [
-        "| env | batch | env steps/s | raw mjx.step / frame_skip | ratio | brax | compile s |",
-        "|---|---|---|---|---|---|---|",
+        "| env | batch | env steps/s | raw mjx.step / frame_skip | ratio | compile s "
+        "| brax, our solver | brax raw | brax ratio | brax, own solver |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        brax = f"{r['brax_env_steps_per_s']:.3g}" if "brax_env_steps_per_s" in r else "-"
         lines.append(
-            f"| {r['env']} | {r['batch']} | {r['env_steps_per_s']:.3g} | "
-            f"{r['raw_env_steps_per_s']:.3g} | {r['ratio_to_raw']:.2f} | {brax} | "
-            f"{r['compile_s']:.1f} |"
+            f"| {r['env']} | {r['batch']} | {_g(r, 'env_steps_per_s')} | "
+            f"{_g(r, 'raw_env_steps_per_s')} | {_g(r, 'ratio_to_raw', '.2f')} | "
+            f"{_g(r, 'compile_s', '.1f')} | {_g(r, 'brax_matched_env_steps_per_s')} | "
+            f"{_g(r, 'brax_matched_raw_env_steps_per_s')} | "
+            f"{_g(r, 'brax_matched_ratio_to_raw', '.2f')} | {_g(r, 'brax_own_env_steps_per_s')} |"
         )
     return "\n".join(lines)
 
@@ -172,17 +249,36 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--batches", nargs="+", type=int, default=[1024, 4096, 16384])
     p.add_argument("--steps", type=int, default=100, help="env steps per timed scan")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument(
+        "--brax-raw-batches",
+        nargs="*",
+        type=int,
+        default=[4096],
+        help="batches at which brax's model also gets its raw mjx.step rate",
+    )
+    p.add_argument(
+        "--brax-own-batches",
+        nargs="*",
+        type=int,
+        default=[4096],
+        help="batches at which brax's env also runs with brax's own solver settings",
+    )
     p.add_argument("--tiny", action="store_true", help="CPU smoke: batch 4, 2 steps, 1 repeat")
     args = p.parse_args(argv)
     if args.tiny:
         args.batches, args.steps, args.repeats = [4], 2, 1
+        args.brax_raw_batches = args.brax_own_batches = [4]
     rows = []
     for name in args.envs:
         peer = next((v for k, v in BRAX_PEER.items() if name.startswith(k)), None)
         for batch in args.batches:
             row = bench_env(name, batch, args.steps, args.repeats)
             if peer is not None:
-                row.update(bench_brax(peer, batch, args.steps, args.repeats) or {})
+                model = envs_jax_model(name)
+                raw = batch in args.brax_raw_batches
+                row.update(bench_brax(peer, batch, args.steps, args.repeats, model, raw) or {})
+                if batch in args.brax_own_batches:
+                    row.update(bench_brax(peer, batch, args.steps, args.repeats) or {})
             print(json.dumps(row), flush=True)
             rows.append(row)
             _write(args.out, rows)  # after every row: a timed-out GPU job keeps what it measured

@@ -78,6 +78,7 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
         "env_steps_per_seed": steps,
         "env_steps_per_s": seeds * steps / wall,
         "eval_return_last": float(jnp.mean(metrics["eval/return"][:, -1])),
+        "config": _config(args),
     }
 
 
@@ -124,7 +125,7 @@ def bench_brax(name: str, args) -> dict:
         clipping_epsilon=0.2,
         normalize_observations=True,
         reward_scaling=1.0,
-        num_evals=2,
+        num_evals=3,  # the 1st training epoch includes compile; the 2nd's sps is steady state
         num_eval_envs=args.eval_episodes,
         seed=0,
         network_factory=net,
@@ -140,7 +141,13 @@ def bench_brax(name: str, args) -> dict:
         "time_to_first_eval_s": times[1] - times[0] if len(times) > 1 else None,
         "env_steps_per_s": sps[-1] if sps else None,
         "env_steps_per_s_wall": args.steps / wall,
+        "config": _config(args),
     }
+
+
+def _config(args) -> dict:
+    keys = ("env", "num_envs", "unroll", "minibatches", "epochs", "steps", "eval_episodes")
+    return {k: getattr(args, k) for k in keys}
 
 
 def main(argv=None) -> None:
@@ -155,31 +162,66 @@ def main(argv=None) -> None:
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--steps", type=int, default=2_000_000)
     p.add_argument("--eval-episodes", type=int, default=16)
+    p.add_argument(
+        "--peer",
+        choices=("auto", "only", "skip"),
+        default="auto",
+        help="brax PPO peer: after ours (auto), alone (only) or not at all (skip)",
+    )
+    p.add_argument(
+        "--append",
+        action="store_true",
+        help="merge with the rows already in --out (one process per config on the GPU, so a "
+        "hung or killed config loses nothing else)",
+    )
     p.add_argument("--tiny", action="store_true", help="CPU smoke size on point-circle")
     args = p.parse_args(argv)
     if args.tiny:
         args.env, args.num_envs, args.unroll, args.steps = "point-circle", 16, 32, 4096
         args.minibatches, args.seeds, args.eval_episodes = 4, "1,2", 4
-    env, env_params = make_env(args.env)
-    rows = []
-    for algo in args.algos.split(","):
-        for seeds in (int(s) for s in args.seeds.split(",")):
-            rows.append(bench_ours(algo, env, env_params, args, seeds))
-            print(rows[-1])
-    if args.env.startswith("brax:"):
-        rows.append(bench_brax(args.env, args))
-    else:
-        print("[onpolicy] --env is not a brax env: brax PPO peer skipped (needs the same env)")
-        rows.append({"peer": "brax", "skipped": "env is not a brax env"})
-    print(rows[-1])
-    brax_sps = rows[-1].get("env_steps_per_s")
-    ours = [r for r in rows if r["peer"] == "lyajax"]
+    rows = _load_rows(args.out) if args.append else []
+    if args.peer != "only":
+        env, env_params = make_env(args.env)
+        for algo in args.algos.split(","):
+            for seeds in (int(s) for s in args.seeds.split(",")):
+                rows.append(bench_ours(algo, env, env_params, args, seeds))
+                print(rows[-1], flush=True)
+                _write(args, rows)
+    if args.peer != "skip":
+        if args.env.startswith("brax:"):
+            rows.append(bench_brax(args.env, args))
+        else:
+            print("[onpolicy] --env is not a brax env: brax PPO peer skipped (needs the same env)")
+            rows.append({"peer": "brax", "skipped": "env is not a brax env"})
+        print(rows[-1], flush=True)
+    _write(args, _with_ratios(rows))
+
+
+def _with_ratios(rows: list[dict]) -> list[dict]:
+    """Add ``ratio_vs_brax`` (1-seed rows, vs brax's steady-state sps) and ``wall_vs_1_seed``."""
+    brax = [r for r in rows if r.get("peer") == "brax" and r.get("env_steps_per_s")]
+    brax_sps = brax[-1]["env_steps_per_s"] if brax else None
+    ours = [r for r in rows if r.get("peer") == "lyajax"]
     for r in ours:
         if r["seeds"] == 1 and brax_sps:
             r["ratio_vs_brax"] = r["env_steps_per_s"] / brax_sps
         one = [o for o in ours if o["algo"] == r["algo"] and o["seeds"] == 1]
         if one and r["seeds"] > 1:
             r["wall_vs_1_seed"] = r["wall_s"] / one[0]["wall_s"]
+    return rows
+
+
+def _load_rows(path: str) -> list[dict]:
+    import json
+    import os
+
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return json.load(f)["rows"]
+
+
+def _write(args, rows: list[dict]) -> None:
     common.write_json(
         args.out, {"environment": common.environment_record(), "args": vars(args), "rows": rows}
     )
