@@ -44,15 +44,18 @@ The loop is pure and contains no host syncs; jit it at the call site.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from lyajax import buffers, rollout
+from lyajax import buffers
+from lyajax.train import loop_parts
 from lyajax.train import metrics as M
 from lyajax.train.config import check_positive_int, check_range
+from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, OffPolicyBatch, Trainer, Transition
 
 _OWNER = "OffPolicyConfig"
@@ -168,19 +171,145 @@ class OffPolicyCarry(NamedTuple):
     env_steps: jax.Array
 
 
-def _example_transition(env, env_params, obs_size: int, action_size: int):
-    st = env.reset(jax.random.key(0), env_params)
-    f = jnp.zeros((), jnp.float32)
-    return Transition(
-        obs=jnp.zeros((obs_size,), st.obs.dtype),
-        action=jnp.zeros((action_size,), jnp.float32),
-        reward=f,
-        cost=f,
-        safety_cost=f,
-        next_obs=jnp.zeros((obs_size,), st.obs.dtype),
-        terminated=f,
-        truncated=f,
+def _zero_transition(env, env_params) -> Transition:
+    """A zero ``Transition`` for one env step with the env's dtypes (buffer template)."""
+
+    def example():
+        st = env.reset(jax.random.key(0), env_params)
+        f = jnp.zeros((), jnp.float32)
+        return Transition(
+            obs=jnp.zeros((env.obs_size,), st.obs.dtype),
+            action=jnp.zeros((env.action_size,), jnp.float32),
+            reward=f,
+            cost=f,
+            safety_cost=f,
+            next_obs=jnp.zeros((env.obs_size,), st.obs.dtype),
+            terminated=f,
+            truncated=f,
+        )
+
+    shapes = jax.eval_shape(example)  # abstract: nothing runs when make_train is called
+    return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+
+def _init(spec: LoopSpec, example: Transition, key, hp=None) -> OffPolicyCarry:
+    """Fresh carry of one seed: agent, N reset envs, empty buffers, loop key, 0 steps."""
+    cfg = spec.config
+    agent_state, env_state, k_loop = loop_parts.init_agent_and_envs(spec, key, hp, cfg.num_envs)
+    edge = buffers.edge_init(example, cfg.edge_buffer_size) if cfg.edge_buffer_size else None
+    return OffPolicyCarry(
+        agent=agent_state,
+        env=env_state,
+        buffer=buffers.replay_init(example, cfg.rows, cfg.num_envs),
+        edge=edge,
+        key=k_loop,
+        env_steps=jnp.zeros((), jnp.int32),
     )
+
+
+def _collect_step(spec: LoopSpec, carry: OffPolicyCarry, key):
+    """One step in every env (uniform random actions during warm-up); store it in D and D_c.
+
+    Returns:
+        ``(carry, (reward, cost, safety_cost))``, the step's ``[]`` means over envs.
+    """
+    cfg = spec.config
+    k_act, k_rand, k_env = jax.random.split(key, 3)
+    acts, _ = loop_parts.act_envs(spec, k_act, carry.agent, carry.env.obs)
+    rand = jax.random.uniform(k_rand, acts.shape, jnp.float32, -1.0, 1.0)
+    acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
+    env_state, tr, _ = loop_parts.step_envs(spec, k_env, carry.env, acts)
+    buf = buffers.replay_add(carry.buffer, tr)
+    edge = carry.edge
+    if edge is not None:
+        edge = buffers.edge_add(edge, tr, tr.safety_cost > 0)
+    env_steps = carry.env_steps + cfg.num_envs
+    carry = carry._replace(env=env_state, buffer=buf, edge=edge, env_steps=env_steps)
+    return carry, (tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean())
+
+
+def _sample_batch(config: OffPolicyConfig, key, carry: OffPolicyCarry) -> OffPolicyBatch:
+    """One minibatch from D (and D_c when enabled), with the N-step cost sums if asked."""
+    k_main, k_edge = jax.random.split(key)
+    main, hcost = buffers.replay_sample(k_main, carry.buffer, config.batch_size, config.horizon)
+    if carry.edge is None:
+        return OffPolicyBatch(main, main, jnp.zeros((), bool), hcost)
+    edge = buffers.edge_sample(k_edge, carry.edge, config.edge_batch_size)
+    return OffPolicyBatch(main, edge, carry.edge.size > config.edge_min_size, hcost)
+
+
+def _lr_scale(config: OffPolicyConfig, steps_before: jax.Array) -> jax.Array:
+    """lr0 (1 - steps/budget) with the steps taken before this iteration (notes §1.0)."""
+    if not config.lr_decay:
+        return jnp.float32(1.0)
+    return jnp.clip(1.0 - steps_before / config.budget, 0.0, 1.0)
+
+
+def _learn(spec: LoopSpec, key, carry: OffPolicyCarry, lr_scale, ready):
+    """m gradient steps on fresh minibatches, kept only once ``ready`` (static scan body).
+
+    Returns:
+        ``(agent_state, metrics)``: the updated state where ``ready`` else the old one,
+        and the agent's metrics ``[m]`` per gradient step.
+    """
+
+    def grad_step(agent_state, k):
+        k_batch, k_agent = jax.random.split(k)
+        batch = _sample_batch(spec.config, k_batch, carry)
+        return spec.agent.update(k_agent, agent_state, batch, lr_scale)
+
+    keys = jax.random.split(key, spec.config.grad_steps_per_iter)
+    new_agent, upd = jax.lax.scan(grad_step, carry.agent, keys)
+    agent_state = jax.tree.map(lambda a, b: jnp.where(ready, a, b), new_agent, carry.agent)
+    return agent_state, upd
+
+
+def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
+    """Collect k env steps, then take m gradient steps (after warm-up).
+
+    Returns:
+        ``(carry, (stats, ready))``: ``stats`` the iteration's ``[]`` metrics, ``ready``
+        whether its update was applied.
+    """
+    cfg = spec.config
+    key, k_col, k_upd = jax.random.split(carry.key, 3)
+    steps_before = carry.env_steps.astype(jnp.float32)
+    carry = carry._replace(key=key)
+    collect = functools.partial(_collect_step, spec)
+    carry, step_stats = jax.lax.scan(
+        collect, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
+    )
+    ready = (carry.env_steps >= cfg.warmup_steps) & (carry.buffer.rows >= max(cfg.horizon, 1))
+    lr_scale = _lr_scale(cfg, steps_before)
+    agent_state, upd = _learn(spec, k_upd, carry, lr_scale, ready)
+    stats = M.mean(upd)
+    stats[M.LEARNING_RATE_SCALE] = lr_scale
+    stats.update(loop_parts.step_metrics(*(s.mean() for s in step_stats)))
+    return carry._replace(agent=agent_state), (stats, ready)
+
+
+def _chunk(spec: LoopSpec, carry: OffPolicyCarry, _=None):
+    """``iters_per_eval`` iterations, then one evaluation; the chunk's ``[]`` metrics.
+
+    ``train/...`` agent metrics average over the iterations that updated; the per-step
+    signal means over all of them.
+    """
+    cfg = spec.config
+    iteration = functools.partial(_iteration, spec)
+    carry, (stats, ready) = jax.lax.scan(iteration, carry, None, length=cfg.iters_per_eval)
+    out = M.masked_mean({k: v for k, v in stats.items() if k.startswith("train/")}, ready)
+    for k in loop_parts.STEP_NAMES:
+        out[k] = stats[k].mean()
+    key, evals = loop_parts.evaluate_agent(
+        spec, carry.key, carry.agent, cfg.eval_episodes, spec.env.max_steps
+    )
+    carry = carry._replace(key=key)
+    out.update(evals)
+    out[M.ENV_STEPS] = carry.env_steps
+    out[M.BUFFER_SIZE] = buffers.replay_size(carry.buffer).astype(jnp.float32)
+    edge_size = carry.edge.size if carry.edge is not None else jnp.zeros((), jnp.int32)
+    out[M.EDGE_BUFFER_SIZE] = edge_size.astype(jnp.float32)
+    return carry, out
 
 
 def make_train(
@@ -202,106 +331,10 @@ def make_train(
     """
     if not isinstance(config, OffPolicyConfig):
         raise ValueError(f"make_train: config must be an OffPolicyConfig, got {type(config)}")
-    cfg = config
-    n, act_size = cfg.num_envs, env.action_size
-    example = jax.eval_shape(
-        lambda: _example_transition(env, env_params, env.obs_size, env.action_size)
-    )
-    example = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), example)
-
-    def init(key, hp=None):
-        hp = hparams if hp is None else hp
-        k_agent, k_env, k_loop = jax.random.split(key, 3)
-        env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), env_params)
-        edge = buffers.edge_init(example, cfg.edge_buffer_size) if cfg.edge_buffer_size else None
-        return OffPolicyCarry(
-            agent=agent.init(k_agent, hp),
-            env=env_state,
-            buffer=buffers.replay_init(example, cfg.rows, n),
-            edge=edge,
-            key=k_loop,
-            env_steps=jnp.zeros((), jnp.int32),
-        )
-
-    def collect_step(carry: OffPolicyCarry, key):
-        k_act, k_rand, k_env = jax.random.split(key, 3)
-        acts, _ = jax.vmap(agent.act, in_axes=(0, None, 0))(
-            jax.random.split(k_act, n), carry.agent, carry.env.obs
-        )
-        rand = jax.random.uniform(k_rand, (n, act_size), jnp.float32, -1.0, 1.0)
-        acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
-        env_state, tr, _ = jax.vmap(rollout.env_step, in_axes=(None, None, 0, 0, 0))(
-            env, env_params, jax.random.split(k_env, n), carry.env, acts
-        )
-        buf = buffers.replay_add(carry.buffer, tr)
-        edge = carry.edge
-        if edge is not None:
-            edge = buffers.edge_add(edge, tr, tr.safety_cost > 0)
-        carry = carry._replace(env=env_state, buffer=buf, edge=edge, env_steps=carry.env_steps + n)
-        return carry, (tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean())
-
-    def sample_batch(key, carry: OffPolicyCarry) -> OffPolicyBatch:
-        k_main, k_edge = jax.random.split(key)
-        main, hcost = buffers.replay_sample(k_main, carry.buffer, cfg.batch_size, cfg.horizon)
-        if carry.edge is None:
-            return OffPolicyBatch(main, main, jnp.zeros((), bool), hcost)
-        edge = buffers.edge_sample(k_edge, carry.edge, cfg.edge_batch_size)
-        return OffPolicyBatch(main, edge, carry.edge.size > cfg.edge_min_size, hcost)
-
-    def iteration(carry: OffPolicyCarry, _):
-        key, k_col, k_upd = jax.random.split(carry.key, 3)
-        steps_before = carry.env_steps.astype(jnp.float32)
-        carry = carry._replace(key=key)
-        carry, step_stats = jax.lax.scan(
-            collect_step, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
-        )
-        ready = (carry.env_steps >= cfg.warmup_steps) & (carry.buffer.rows >= max(cfg.horizon, 1))
-        lr_scale = jnp.float32(1.0)
-        if cfg.lr_decay:
-            # lr0 (1 - steps/budget) with the steps taken before this iteration (notes §1.0)
-            lr_scale = jnp.clip(1.0 - steps_before / cfg.budget, 0.0, 1.0)
-
-        def grad_step(agent_state, k):
-            k_batch, k_agent = jax.random.split(k)
-            batch = sample_batch(k_batch, carry)
-            return agent.update(k_agent, agent_state, batch, lr_scale)
-
-        new_agent, upd = jax.lax.scan(
-            grad_step, carry.agent, jax.random.split(k_upd, cfg.grad_steps_per_iter)
-        )
-        agent_state = jax.tree.map(lambda a, b: jnp.where(ready, a, b), new_agent, carry.agent)
-        stats = M.mean(upd)
-        stats[M.LEARNING_RATE_SCALE] = lr_scale
-        rew, cost, scost = (s.mean() for s in step_stats)
-        stats.update({M.STEP_REWARD: rew, M.STEP_COST: cost, M.STEP_SAFETY_COST: scost})
-        return carry._replace(agent=agent_state), (stats, ready)
-
-    def chunk(carry: OffPolicyCarry, _):
-        carry, (stats, ready) = jax.lax.scan(iteration, carry, None, length=cfg.iters_per_eval)
-        out = M.masked_mean({k: v for k, v in stats.items() if k.startswith("train/")}, ready)
-        for k in (M.STEP_REWARD, M.STEP_COST, M.STEP_SAFETY_COST):
-            out[k] = stats[k].mean()
-        key, k_eval = jax.random.split(carry.key)
-        carry = carry._replace(key=key)
-        policy = lambda k, o: agent.act(k, carry.agent, o, deterministic=True)[0]
-        out.update(
-            rollout.evaluate(env, env_params, policy, k_eval, cfg.eval_episodes, env.max_steps)
-        )
-        out[M.ENV_STEPS] = carry.env_steps
-        out[M.BUFFER_SIZE] = buffers.replay_size(carry.buffer).astype(jnp.float32)
-        edge_size = carry.edge.size if carry.edge is not None else jnp.zeros((), jnp.int32)
-        out[M.EDGE_BUFFER_SIZE] = edge_size.astype(jnp.float32)
-        return carry, out
-
-    def run(carry: OffPolicyCarry, num_chunks: int):
-        return jax.lax.scan(chunk, carry, None, length=int(num_chunks))
-
-    def train(key, hp=None):
-        return run(init(key, hp), cfg.num_evals)
-
-    return Trainer(
-        init=init, run=run, train=train, num_evals=cfg.num_evals, steps_per_eval=cfg.steps_per_eval
-    )
+    spec = LoopSpec(env, env_params, agent, config, hparams)
+    init = functools.partial(_init, spec, _zero_transition(env, env_params))
+    chunk = functools.partial(_chunk, spec)
+    return loop_parts.make_trainer(init, chunk, config.num_evals, config.steps_per_eval)
 
 
 def check_budget(config: OffPolicyConfig) -> dict[str, int]:

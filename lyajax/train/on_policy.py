@@ -35,14 +35,16 @@ episodes that ended in the chunk) and ``env_steps`` (names of ``lyajax.train.met
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from lyajax.rollout import env_step, evaluate
+from lyajax.train import loop_parts
 from lyajax.train import metrics as M
 from lyajax.train.config import check_positive_int
+from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, Rollout, Trainer
 
 
@@ -112,6 +114,102 @@ class OnPolicyCarry(NamedTuple):
     iteration: jax.Array
 
 
+def _init(spec: LoopSpec, key, hp=None) -> OnPolicyCarry:
+    """Fresh carry of one seed: agent, N reset envs, loop key, zero episode sums."""
+    n = spec.config.num_envs
+    agent_state, env_state, k_loop = loop_parts.init_agent_and_envs(spec, key, hp, n)
+    zeros = jnp.zeros((n,), jnp.float32)
+    return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, jnp.zeros((), jnp.int32))
+
+
+def _collect_step(spec: LoopSpec, agent_state, c, key):
+    """One step in every env; adds the episodes that end to the ``[3]`` ended sums.
+
+    Args:
+        c: ``(env_state [N], episode_return [N], episode_safety_cost [N], ended [3])``
+            with ``ended`` = (return sum, safety-cost sum, count) of ended episodes.
+
+    Returns:
+        ``(c, (transitions [N], extras))``.
+    """
+    env_state, ep_ret, ep_safe, ended = c
+    k_act, k_env = jax.random.split(key)
+    actions, extras = loop_parts.act_envs(spec, k_act, agent_state, env_state.obs)
+    env_state, tr, _ = loop_parts.step_envs(spec, k_env, env_state, actions)
+    done = jnp.maximum(tr.terminated, tr.truncated)
+    ep_ret, ep_safe = ep_ret + tr.reward, ep_safe + tr.safety_cost
+    ended = ended + jnp.stack([jnp.sum(done * ep_ret), jnp.sum(done * ep_safe), jnp.sum(done)])
+    ep_ret, ep_safe = ep_ret * (1.0 - done), ep_safe * (1.0 - done)
+    return (env_state, ep_ret, ep_safe, ended), (tr, extras)
+
+
+def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
+    """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``)."""
+    init_c = (
+        carry.env_state,
+        carry.episode_return,
+        carry.episode_safety_cost,
+        jnp.zeros((3,), jnp.float32),
+    )
+    step = functools.partial(_collect_step, spec, carry.agent_state)
+    keys = jax.random.split(key, spec.config.unroll_length)
+    (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(step, init_c, keys)
+    count = ended[2]
+    rollout = Rollout(
+        transitions=trs,
+        extras=extras,
+        last_obs=env_state.obs,
+        episode_safety_cost=ended[1] / jnp.maximum(count, 1.0),
+        episodes_ended=count,
+    )
+    carry = carry._replace(env_state=env_state, episode_return=ep_ret, episode_safety_cost=ep_safe)
+    return carry, rollout, ended
+
+
+def _lr_scale(config: OnPolicyConfig, iteration: jax.Array) -> jax.Array:
+    """Baselines' linear decay ``1 - iteration / num_iterations`` (notes §1.6), or 1."""
+    if not config.lr_decay:
+        return jnp.float32(1.0)
+    return 1.0 - iteration.astype(jnp.float32) / config.num_iterations
+
+
+def _iteration(spec: LoopSpec, carry: OnPolicyCarry, _=None):
+    """Collect one rollout and hand it to ``agent.update``.
+
+    Returns:
+        ``(carry, (metrics, ended))``: the iteration's ``[]`` metrics and ``[3]`` sums.
+    """
+    key, k_roll, k_upd = jax.random.split(carry.key, 3)
+    lr_scale = _lr_scale(spec.config, carry.iteration)
+    carry, rollout, ended = _collect(spec, carry._replace(key=key), k_roll)
+    agent_state, metrics = spec.agent.update(k_upd, carry.agent_state, rollout, lr_scale)
+    carry = carry._replace(agent_state=agent_state, iteration=carry.iteration + 1)
+    tr = rollout.transitions
+    metrics = dict(metrics)
+    metrics[M.LEARNING_RATE_SCALE] = lr_scale
+    metrics.update(loop_parts.step_metrics(tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean()))
+    return carry, (metrics, ended)
+
+
+def _chunk(spec: LoopSpec, carry: OnPolicyCarry, _=None):
+    """``iterations_per_eval`` iterations, then one evaluation; the chunk's ``[]`` metrics."""
+    cfg = spec.config
+    iteration = functools.partial(_iteration, spec)
+    carry, (metrics, ended) = jax.lax.scan(iteration, carry, None, length=cfg.iterations_per_eval)
+    metrics = M.mean(metrics)
+    ended = jnp.sum(ended, axis=0)
+    metrics["train/episode_return"] = ended[0] / jnp.maximum(ended[2], 1.0)
+    metrics["train/episode_safety_cost"] = ended[1] / jnp.maximum(ended[2], 1.0)
+    metrics["train/episodes"] = ended[2]
+    eval_steps = cfg.eval_max_steps or int(spec.env.max_steps)
+    key, evals = loop_parts.evaluate_agent(
+        spec, carry.key, carry.agent_state, cfg.eval_episodes, eval_steps
+    )
+    metrics.update(evals)
+    metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(cfg.steps_per_iteration)
+    return carry._replace(key=key), metrics
+
+
 def make_train(
     env: Any, env_params: Any, agent: Agent, config: OnPolicyConfig, hparams: Any = None
 ) -> Trainer:
@@ -131,100 +229,10 @@ def make_train(
     """
     if not isinstance(config, OnPolicyConfig):
         raise ValueError(f"config must be an OnPolicyConfig, got {type(config).__name__}")
-    n, t_len = config.num_envs, config.unroll_length
-    eval_steps = config.eval_max_steps or int(env.max_steps)
-    num_iters = config.num_iterations
-
-    def init(key, hp=None):
-        k_agent, k_env, k_loop = jax.random.split(key, 3)
-        agent_state = agent.init(k_agent, hparams if hp is None else hp)
-        env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_env, n), env_params)
-        zeros = jnp.zeros((n,), jnp.float32)
-        return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, jnp.zeros((), jnp.int32))
-
-    def collect(carry: OnPolicyCarry, key):
-        """T steps in N envs -> (carry, Rollout, ended-episode sums)."""
-
-        def one_step(c, k):
-            env_state, ep_ret, ep_safe, ended = c
-            k_act, k_env = jax.random.split(k)
-            act = jax.vmap(agent.act, in_axes=(0, None, 0))
-            actions, extras = act(jax.random.split(k_act, n), carry.agent_state, env_state.obs)
-            step = jax.vmap(lambda kk, s, a: env_step(env, env_params, kk, s, a))
-            env_state, tr, _ = step(jax.random.split(k_env, n), env_state, actions)
-            done = jnp.maximum(tr.terminated, tr.truncated)
-            ep_ret, ep_safe = ep_ret + tr.reward, ep_safe + tr.safety_cost
-            ended = ended + jnp.stack(
-                [jnp.sum(done * ep_ret), jnp.sum(done * ep_safe), jnp.sum(done)]
-            )
-            ep_ret, ep_safe = ep_ret * (1.0 - done), ep_safe * (1.0 - done)
-            return (env_state, ep_ret, ep_safe, ended), (tr, extras)
-
-        init_c = (
-            carry.env_state,
-            carry.episode_return,
-            carry.episode_safety_cost,
-            jnp.zeros((3,), jnp.float32),
-        )
-        (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(
-            one_step, init_c, jax.random.split(key, t_len)
-        )
-        count = ended[2]
-        rollout = Rollout(
-            transitions=trs,
-            extras=extras,
-            last_obs=env_state.obs,
-            episode_safety_cost=ended[1] / jnp.maximum(count, 1.0),
-            episodes_ended=count,
-        )
-        carry = carry._replace(
-            env_state=env_state, episode_return=ep_ret, episode_safety_cost=ep_safe
-        )
-        return carry, rollout, ended
-
-    def iteration(carry: OnPolicyCarry, _=None):
-        key, k_roll, k_upd = jax.random.split(carry.key, 3)
-        lr_scale = jnp.float32(1.0)
-        if config.lr_decay:
-            lr_scale = 1.0 - carry.iteration.astype(jnp.float32) / num_iters
-        carry, rollout, ended = collect(carry._replace(key=key), k_roll)
-        agent_state, metrics = agent.update(k_upd, carry.agent_state, rollout, lr_scale)
-        carry = carry._replace(agent_state=agent_state, iteration=carry.iteration + 1)
-        tr = rollout.transitions
-        metrics = dict(metrics)
-        metrics[M.LEARNING_RATE_SCALE] = lr_scale
-        metrics[M.STEP_REWARD] = tr.reward.mean()
-        metrics[M.STEP_COST] = tr.cost.mean()
-        metrics[M.STEP_SAFETY_COST] = tr.safety_cost.mean()
-        return carry, (metrics, ended)
-
-    def chunk(carry: OnPolicyCarry, _=None):
-        carry, (metrics, ended) = jax.lax.scan(
-            iteration, carry, None, length=config.iterations_per_eval
-        )
-        metrics = M.mean(metrics)
-        ended = jnp.sum(ended, axis=0)
-        metrics["train/episode_return"] = ended[0] / jnp.maximum(ended[2], 1.0)
-        metrics["train/episode_safety_cost"] = ended[1] / jnp.maximum(ended[2], 1.0)
-        metrics["train/episodes"] = ended[2]
-        key, k_eval = jax.random.split(carry.key)
-        state = carry.agent_state
-        policy = lambda k, obs: agent.act(k, state, obs, deterministic=True)[0]
-        metrics.update(evaluate(env, env_params, policy, k_eval, config.eval_episodes, eval_steps))
-        metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(config.steps_per_iteration)
-        return carry._replace(key=key), metrics
-
-    def run(carry: OnPolicyCarry, num_chunks: int):
-        return jax.lax.scan(chunk, carry, None, length=int(num_chunks))
-
-    def train(key, hp=None):
-        return run(init(key, hp), config.num_evals)
-
-    jax.eval_shape(lambda k: iteration(init(k)), jax.random.key(0))
-    return Trainer(
-        init=init,
-        run=run,
-        train=train,
-        num_evals=config.num_evals,
-        steps_per_eval=config.steps_per_iteration * config.iterations_per_eval,
+    spec = LoopSpec(env, env_params, agent, config, hparams)
+    init = functools.partial(_init, spec)
+    jax.eval_shape(lambda k: _iteration(spec, init(k)), jax.random.key(0))
+    steps_per_eval = config.steps_per_iteration * config.iterations_per_eval
+    return loop_parts.make_trainer(
+        init, functools.partial(_chunk, spec), config.num_evals, steps_per_eval
     )
