@@ -1,9 +1,14 @@
 """On-policy throughput: lyajax PPO / LPPO vs brax's own PPO trainer at identical settings.
 
 Settings shared by both (brax's PPO names in brackets): ``num_envs`` [num_envs],
-``unroll`` [unroll_length], ``minibatches`` [num_minibatches], ``epochs``
-[num_updates_per_batch], one unroll per iteration (brax ``batch_size = num_envs /
-minibatches``, so a training step collects ``num_envs * unroll`` transitions in both),
+``unroll`` [unroll_length], ``batch_size`` [batch_size], ``minibatches`` [num_minibatches],
+``epochs`` [num_updates_per_batch]; defaults = brax's published MJX ant PPO config (4096 envs,
+unroll 5, batch 2048, 32 minibatches, 4 epochs). One brax training step collects
+``batch_size * minibatches * unroll`` transitions as ``batch_size * minibatches / num_envs``
+consecutive unrolls of ``unroll`` steps; ours collects the same count as ONE unroll of
+``unroll * batch_size * minibatches / num_envs`` steps per env (80 by default), then the same
+``epochs x minibatches`` SGD steps on minibatches of the same size. Only the GAE segment
+length differs (brax bootstraps every ``unroll`` steps); the work per update is identical.
 64-64 tanh policy and value nets, observation normalisation, lr 3e-4, clip 0.2, gamma 0.99,
 GAE 0.95, entropy 0. Like-for-like env: brax's own MJX env (default ``ant``) runs in brax's
 trainer directly and in ours through the adapter ``envs_jax.from_brax`` (the brax env wrapped
@@ -53,7 +58,7 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
     agent = mod.make(env.obs_size, env.action_size, cfg)
     loop = OnPolicyConfig(
         num_envs=args.num_envs,
-        unroll_length=args.unroll,
+        unroll_length=our_unroll(args),
         total_steps=args.steps,
         eval_every=args.steps,
         eval_episodes=args.eval_episodes,
@@ -64,6 +69,7 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
     t0 = time.perf_counter()
     compiled = fn.lower(keys).compile()
     compile_s = time.perf_counter() - t0
+    print(f"[onpolicy] {algo} x{seeds}: compiled in {compile_s:.1f} s", flush=True)
     t0 = time.perf_counter()
     _, metrics = compiled(keys)
     common.block(metrics)
@@ -80,6 +86,17 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
         "eval_return_last": float(jnp.mean(metrics["eval/return"][:, -1])),
         "config": _config(args),
     }
+
+
+def our_unroll(args) -> int:
+    """Steps per env per iteration that collect brax's transitions per training step."""
+    per_step = args.batch_size * args.minibatches * args.unroll
+    if per_step % args.num_envs:
+        raise ValueError(
+            f"batch_size*minibatches*unroll = {per_step} is not a multiple of num_envs"
+            f" = {args.num_envs}"
+        )
+    return per_step // args.num_envs
 
 
 def bench_brax(name: str, args) -> dict:
@@ -115,7 +132,7 @@ def bench_brax(name: str, args) -> dict:
         action_repeat=1,
         num_envs=args.num_envs,
         unroll_length=args.unroll,
-        batch_size=args.num_envs // args.minibatches,
+        batch_size=args.batch_size,
         num_minibatches=args.minibatches,
         num_updates_per_batch=args.epochs,
         learning_rate=3e-4,
@@ -146,8 +163,8 @@ def bench_brax(name: str, args) -> dict:
 
 
 def _config(args) -> dict:
-    keys = ("env", "num_envs", "unroll", "minibatches", "epochs", "steps", "eval_episodes")
-    return {k: getattr(args, k) for k in keys}
+    keys = ("env", "num_envs", "unroll", "batch_size", "minibatches", "epochs", "steps")
+    return {**{k: getattr(args, k) for k in keys}, "lyajax_unroll_length": our_unroll(args)}
 
 
 def main(argv=None) -> None:
@@ -158,6 +175,7 @@ def main(argv=None) -> None:
     p.add_argument("--seeds", default="1,16")
     p.add_argument("--num-envs", type=int, default=4096)
     p.add_argument("--unroll", type=int, default=5)
+    p.add_argument("--batch-size", type=int, default=2048, help="brax's batch_size")
     p.add_argument("--minibatches", type=int, default=32)
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--steps", type=int, default=2_000_000)
@@ -179,6 +197,7 @@ def main(argv=None) -> None:
     if args.tiny:
         args.env, args.num_envs, args.unroll, args.steps = "point-circle", 16, 32, 4096
         args.minibatches, args.seeds, args.eval_episodes = 4, "1,2", 4
+        args.batch_size = 4  # one unroll of 32 steps per env per iteration
     rows = _load_rows(args.out) if args.append else []
     if args.peer != "only":
         env, env_params = make_env(args.env)
