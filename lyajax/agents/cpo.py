@@ -56,6 +56,7 @@ from jax.flatten_util import ravel_pytree
 
 from lyajax import optim
 from lyajax.agents import onpolicy_common as opc
+from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_kl, gaussian_log_prob
 from lyajax.losses import trust_region as tr
 from lyajax.losses.gae import gae_batch
@@ -68,11 +69,25 @@ ESTIMATORS = ("thesis", "code")
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 
+class Hparams(NamedTuple):
+    """Sweepable float32 scalars (vmappable; field meanings as in :class:`Config`)."""
+
+    gamma: jax.Array
+    gae_lambda: jax.Array
+    safety_gae_lambda: jax.Array
+    max_kl: jax.Array
+    cg_damping: jax.Array
+    safety_threshold: jax.Array
+    value_lr: jax.Array
+    safety_lr: jax.Array
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Config:
     """CPO settings (sources in the module docstring)."""
 
     ALGO: ClassVar[str] = "cpo"
+    HPARAMS: ClassVar[type] = Hparams  # what :meth:`hparams` returns (LCPO: its own)
 
     policy_hidden: tuple[int, ...] = (64, 64)  # thesis §5-3-1; code (64, 32)
     value_hidden: tuple[int, ...] = (64, 64)  # thesis §5-3-1; code (256, 128)
@@ -98,13 +113,7 @@ class Config:
     def __post_init__(self):
         o = f"{self.ALGO}.Config"
         for name in ("policy_hidden", "value_hidden", "safety_hidden"):
-            sizes = getattr(self, name)
-            if not (
-                isinstance(sizes, tuple)
-                and sizes
-                and all(isinstance(h, int) and h > 0 for h in sizes)
-            ):
-                raise ValueError(f"{o}.{name} = {sizes!r} must be a non-empty tuple of ints > 0")
+            opc.check_hidden(o, name, getattr(self, name))
         check_choice(o, "critic_activation", self.critic_activation, ACTIVATIONS)
         check_choice(o, "constraint_estimator", self.constraint_estimator, ESTIMATORS)
         check_range(o, "init_log_std", self.init_log_std, -5.0, 2.0)
@@ -125,21 +134,8 @@ class Config:
         check_positive_int(o, "critic_steps", self.critic_steps)
 
     def hparams(self) -> Hparams:
-        """The sweepable float32 scalars of this config."""
-        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
-
-
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (vmappable; field meanings as in :class:`Config`)."""
-
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    safety_gae_lambda: jax.Array
-    max_kl: jax.Array
-    cg_damping: jax.Array
-    safety_threshold: jax.Array
-    value_lr: jax.Array
-    safety_lr: jax.Array
+        """The sweepable float32 scalars of this config (its ``HPARAMS`` fields)."""
+        return float32_hparams(self.HPARAMS, self)
 
 
 def default_config(env_name: str = "") -> Config:
@@ -173,15 +169,9 @@ def init_params(key, obs_size: int, action_size: int, config: Config) -> dict:
 
 
 def make_act(config: Config):
-    """``act(key, state, obs, deterministic=False) -> (action, extras)`` for ONE obs."""
-
-    def act(key, state, obs, deterministic=False):
-        x = opc.normalize_obs(state.obs_stats, obs, config.normalize_obs)
-        mean, log_std = opc.policy_apply(state.params["policy"], x)
-        action, log_prob = opc.sample_action(key, mean, log_std, deterministic)
-        return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
-
-    return act
+    """``act(key, state, obs, deterministic=False) -> (action, extras)`` for ONE obs
+    (the tanh policy of :func:`lyajax.agents.onpolicy_common.make_act`)."""
+    return opc.make_act(config.normalize_obs)
 
 
 def values(params, obs: jax.Array, activation: str) -> jax.Array:

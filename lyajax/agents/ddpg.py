@@ -55,10 +55,7 @@ class Hparams(NamedTuple):
     noise_std: jax.Array
 
 
-def check_widths(owner: str, field: str, widths: Sequence[int]) -> None:
-    """``ValueError`` unless ``widths`` is a non-empty tuple of ints >= 1."""
-    if not widths or any(int(h) < 1 for h in widths):
-        raise ValueError(f"{owner}.{field} = {widths!r} must be non-empty widths >= 1")
+check_widths = C.check_widths  # public here before it moved to ``common`` (LDDPG uses it)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -92,24 +89,17 @@ class Config:
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``action_size`` unused, API symmetry)."""
-        del action_size
-        f = lambda x: jnp.asarray(x, jnp.float32)
-        return Hparams(
-            f(self.lr_actor), f(self.lr_critic), f(self.gamma), f(self.tau), f(self.noise_std)
-        )
+        return C.float32_hparams(Hparams, self, "DDPGConfig", action_size)
 
 
 def validate_ddpg(cfg: Any, owner: str) -> None:
     """Checks shared by the DDPG and LDDPG configs."""
     check_choice(owner, "objective", cfg.objective, S.OBJECTIVES)
     check_choice(owner, "activation", cfg.activation, ("relu", "tanh", "elu"))
-    for f in ("lr_actor", "lr_critic"):
-        check_range(owner, f, getattr(cfg, f), 0.0, 1.0)
-    check_range(owner, "gamma", cfg.gamma, 0.0, 1.0, hi_open=True)
-    check_range(owner, "tau", cfg.tau, 0.0, 1.0, lo_open=True)
+    C.check_learning(owner, cfg, ("lr_actor", "lr_critic"))
     check_range(owner, "noise_std", cfg.noise_std, 0.0, None)
-    check_widths(owner, "actor_hidden", cfg.actor_hidden)
-    check_widths(owner, "critic_hidden", cfg.critic_hidden)
+    C.check_widths(owner, "actor_hidden", cfg.actor_hidden)
+    C.check_widths(owner, "critic_hidden", cfg.critic_hidden)
 
 
 def default_config(env_name: str, *, source: str = "code", objective: str | None = None):

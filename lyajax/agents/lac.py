@@ -37,7 +37,7 @@ from lyajax.agents import common as C
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
+from lyajax.train.config import check_choice, check_positive_int
 from lyajax.types import Agent, OffPolicyBatch
 
 FAMILY = "off_policy"
@@ -124,38 +124,15 @@ class Config:
         check_choice(o, "activation", self.activation, ("tanh", "relu", "elu"))
         check_positive_int(o, "horizon", self.horizon)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
-        for f in ("lr_actor", "lr_lyapunov", "lr_lagrange", "lr_alpha"):
-            check_range(o, f, getattr(self, f), 0.0, 1.0)
-        check_range(o, "gamma", self.gamma, 0.0, 1.0, hi_open=True)
-        check_range(o, "tau", self.tau, 0.0, 1.0, lo_open=True)
-        if self.lyapunov == "cost":
-            check_range(o, "alpha3", self.alpha3, 0.0, 1.0, hi_open=True)
-        else:
-            check_range(o, "alpha3", self.alpha3, 0.0, None)
-        check_range(o, "alpha_init", self.alpha_init, 0.0, None, lo_open=True)
-        check_range(o, "lagrange_min", self.lagrange_min, 0.0, None)
-        check_range(o, "lagrange_max", self.lagrange_max, self.lagrange_min, None, lo_open=True)
-        check_range(o, "lagrange_init", self.lagrange_init, self.lagrange_min, self.lagrange_max)
-        if self.target_entropy is not None:
-            check_range(o, "target_entropy", self.target_entropy)
+        C.check_learning(o, self, ("lr_actor", "lr_lyapunov", "lr_lagrange", "lr_alpha"))
+        C.check_alpha3(o, self.alpha3, self.lyapunov)
+        C.check_temperature(o, self, multiplier=True)
         for f in ("actor_hidden", "lyapunov_hidden"):
-            widths = getattr(self, f)
-            if not widths or any(int(h) < 1 for h in widths):
-                raise ValueError(f"{o}.{f} = {widths!r} must be non-empty widths >= 1")
+            C.check_widths(o, f, getattr(self, f))
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        ent = self.target_entropy
-        if ent is None:
-            if action_size is None:
-                raise ValueError("LACConfig.hparams: target_entropy is None; pass action_size")
-            ent = -float(action_size)
-        vals = (
-            self.lr_actor, self.lr_lyapunov, self.lr_lagrange, self.lr_alpha, self.gamma,
-            self.tau, self.alpha3, ent, self.alpha_init, self.lagrange_init,
-            self.lagrange_min, self.lagrange_max,
-        )  # fmt: skip
-        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+        return C.float32_hparams(Hparams, self, "LACConfig", action_size)
 
 
 def default_config(env_name: str, *, lyapunov: str = "value", source: str = "thesis") -> Config:
@@ -190,79 +167,111 @@ class LACState(NamedTuple):
     hparams: Hparams
 
 
+def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=None) -> LACState:
+    """Fresh LAC state: actor and L_c, target copies, log alpha0 / log lambda0, Adam states.
+
+    ``hparams`` defaults to ``cfg.hparams(action_size)``.
+    """
+    hp = cfg.hparams(action_size) if hparams is None else hparams
+    k_a, k_l = jax.random.split(key)
+    actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
+    lyap = C.lyapunov_init(
+        k_l, obs_size, action_size, cfg.lyapunov_hidden, cfg.head, cfg.lyapunov_features
+    )
+    log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
+    return LACState(
+        actor, lyap, actor, lyap, log_alpha, log_lag,
+        tx.init(actor), tx.init(lyap), tx.init(log_alpha), tx.init(log_lag), hp,
+    )  # fmt: skip
+
+
+def params_of(st: LACState) -> tuple:
+    """The differentiated part of the state, in the order :func:`losses` expects."""
+    return (st.actor, st.lyapunov, st.log_alpha, st.log_lagrange)
+
+
+def critic_target(cfg: Config, st: LACState, key, tr, horizon_cost) -> jax.Array:
+    """``[B]`` L_target of ``cfg.lyapunov`` (eq. 4-5 with a' from the target actor, the
+    cost, or the N-step ``horizon_cost``), from the target networks (no gradient)."""
+    next_l = None
+    if cfg.lyapunov == "value":
+        keys = jax.random.split(key, tr.obs.shape[0])
+        a_t, _ = C.actor_sample_batch(keys, st.target_actor, tr.next_obs, cfg.activation)
+        next_l = C.batched(C.lyapunov_apply, cfg.activation, cfg.head)(
+            st.target_lyapunov, tr.next_obs, a_t
+        )
+    return LY.lyapunov_target(
+        cfg.lyapunov, tr.cost, tr.terminated, next_l, st.hparams.gamma, horizon_cost
+    )
+
+
+def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
+    """Sum of the LAC losses and the metrics (module docstring); pure, for tests too.
+
+    Args:
+        cfg: the config (static choices).
+        params: ``(actor, lyapunov, log_alpha, log_lagrange)`` differentiated.
+        st: the agent state (targets, hparams).
+        key: PRNG key.
+        batch: ``main`` ``[B]`` transitions and ``horizon_cost`` ``[B]`` (or ``None``).
+
+    Returns:
+        ``(total, aux)``: each loss reaches only its own parameters (explicit
+        stop-gradients), so the gradient of the sum is the tuple of the separate gradients.
+    """
+    actor, lyap, log_alpha, log_lag = params
+    hp, tr, act_fn = st.hparams, batch.main, cfg.activation
+    l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
+    bsz = tr.obs.shape[0]
+    k_targ, k_next, k_pi = jax.random.split(key, 3)
+    target = critic_target(cfg, st, k_targ, tr, batch.horizon_cost)
+    l_sa = l_batch(lyap, tr.obs, tr.action)
+    l_loss = LY.lyapunov_critic_loss(l_sa, target)
+    frozen = jax.lax.stop_gradient(lyap)
+    a_next, _ = C.actor_sample_batch(jax.random.split(k_next, bsz), actor, tr.next_obs, act_fn)
+    delta = LY.lyapunov_delta(l_batch(frozen, tr.next_obs, a_next), l_sa, tr.cost, hp.alpha3)
+    _, logp = C.actor_sample_batch(jax.random.split(k_pi, bsz), actor, tr.obs, act_fn)
+    alpha, lam = jnp.exp(log_alpha), jnp.exp(log_lag)
+    pi_loss = LY.lac_actor_loss(lam, delta, alpha, logp)
+    lag_loss = LG.lagrange_loss(log_lag, delta)
+    t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
+    aux = {
+        M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss, M.LAGRANGE_LOSS: lag_loss,
+        M.ALPHA_LOSS: t_loss, M.LYAPUNOV_DELTA: delta, M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA: alpha, M.ALPHA3: hp.alpha3, M.ENTROPY: -jnp.mean(logp),
+    }  # fmt: skip
+    return l_loss + pi_loss + lag_loss + t_loss, aux
+
+
+def apply_grads(tx, st: LACState, grads, lr_scale, decay_lagrange_lr: bool) -> LACState:
+    """One Adam step of every part (lambda's lr decayed only if ``decay_lagrange_lr``),
+    the projection of log lambda, then Polyak targets of actor and L_c (Algorithm 2)."""
+    hp = st.hparams
+    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
+    lyap, opt_l = optim.apply(tx, st.opt_lyapunov, st.lyapunov, grads[1], hp.lr_lyapunov * lr_scale)
+    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[2], hp.lr_alpha * lr_scale)
+    log_lag, opt_m = C.lagrange_step(
+        tx, st.opt_lagrange, st.log_lagrange, grads[3], hp, lr_scale, decay_lagrange_lr
+    )
+    return st._replace(
+        actor=actor, lyapunov=lyap, log_alpha=log_alpha, log_lagrange=log_lag,
+        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
+        target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
+        opt_actor=opt_a, opt_lyapunov=opt_l, opt_alpha=opt_t, opt_lagrange=opt_m,
+    )  # fmt: skip
+
+
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the LAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg, act_fn = config, config.activation
+    cfg = config
     tx = optim.adam()
-    l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
-    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
 
     def init(key, hparams: Hparams | None = None) -> LACState:
-        hp = cfg.hparams(action_size) if hparams is None else hparams
-        k_a, k_l = jax.random.split(key)
-        actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
-        lyap = C.lyapunov_init(
-            k_l, obs_size, action_size, cfg.lyapunov_hidden, cfg.head, cfg.lyapunov_features
-        )
-        log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
-        log_lag = LG.project_log_multiplier(
-            jnp.log(jnp.maximum(hp.lagrange_init, LG.LOG_FLOOR_VALUE)),
-            hp.lagrange_min,
-            hp.lagrange_max,
-        ).astype(jnp.float32)
-        return LACState(
-            actor, lyap, actor, lyap, log_alpha, log_lag,
-            tx.init(actor), tx.init(lyap), tx.init(log_alpha), tx.init(log_lag), hp,
-        )  # fmt: skip
-
-    def losses(params, st: LACState, key, batch: OffPolicyBatch):
-        actor, lyap, log_alpha, log_lag = params
-        hp, tr = st.hparams, batch.main
-        bsz = tr.obs.shape[0]
-        k_targ, k_next, k_pi = jax.random.split(key, 3)
-        next_l = None
-        if cfg.lyapunov == "value":
-            a_t, _ = sample(jax.random.split(k_targ, bsz), st.target_actor, tr.next_obs, act_fn)
-            next_l = l_batch(st.target_lyapunov, tr.next_obs, a_t)
-        target = LY.lyapunov_target(
-            cfg.lyapunov, tr.cost, tr.terminated, next_l, hp.gamma, batch.horizon_cost
-        )
-        l_sa = l_batch(lyap, tr.obs, tr.action)
-        l_loss = LY.lyapunov_critic_loss(l_sa, target)
-        frozen = jax.lax.stop_gradient(lyap)
-        a_next, _ = sample(jax.random.split(k_next, bsz), actor, tr.next_obs, act_fn)
-        delta = LY.lyapunov_delta(l_batch(frozen, tr.next_obs, a_next), l_sa, tr.cost, hp.alpha3)
-        _, logp = sample(jax.random.split(k_pi, bsz), actor, tr.obs, act_fn)
-        alpha, lam = jnp.exp(log_alpha), jnp.exp(log_lag)
-        pi_loss = LY.lac_actor_loss(lam, delta, alpha, logp)
-        lag_loss = LG.lagrange_loss(log_lag, delta)
-        t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
-        aux = {
-            M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss, M.LAGRANGE_LOSS: lag_loss,
-            M.ALPHA_LOSS: t_loss, M.LYAPUNOV_DELTA: delta, M.LAGRANGE_MULTIPLIER: lam,
-            M.ALPHA: alpha, M.ALPHA3: hp.alpha3, M.ENTROPY: -jnp.mean(logp),
-        }  # fmt: skip
-        # Each loss reaches only its own parameters (explicit stop-gradients above), so
-        # the gradient of the sum is the tuple of the separate gradients.
-        return l_loss + pi_loss + lag_loss + t_loss, aux
+        return init_state(key, obs_size, action_size, cfg, tx, hparams)
 
     def update(key, st: LACState, batch: OffPolicyBatch, lr_scale=1.0):
-        params = (st.actor, st.lyapunov, st.log_alpha, st.log_lagrange)
-        g, aux = jax.grad(losses, has_aux=True)(params, st, key, batch)
-        hp = st.hparams
-        lag_scale = lr_scale if cfg.decay_lagrange_lr else 1.0
-        actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, g[0], hp.lr_actor * lr_scale)
-        lyap, opt_l = optim.apply(tx, st.opt_lyapunov, st.lyapunov, g[1], hp.lr_lyapunov * lr_scale)
-        log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, g[2], hp.lr_alpha * lr_scale)
-        log_lag, opt_m = optim.apply(tx, st.opt_lagrange, st.log_lagrange, g[3],
-                                     hp.lr_lagrange * lag_scale)  # fmt: skip
-        log_lag = LG.project_log_multiplier(log_lag, hp.lagrange_min, hp.lagrange_max)
-        st = st._replace(
-            actor=actor, lyapunov=lyap, log_alpha=log_alpha, log_lagrange=log_lag,
-            target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-            target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
-            opt_actor=opt_a, opt_lyapunov=opt_l, opt_alpha=opt_t, opt_lagrange=opt_m,
-        )  # fmt: skip
-        return st, aux
+        loss_fn = lambda p: losses(cfg, p, st, key, batch)
+        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
+        return apply_grads(tx, st, grads, lr_scale, cfg.decay_lagrange_lr), aux
 
-    return Agent(init=init, act=C.make_act(act_fn), update=update)
+    return Agent(init=init, act=C.make_act(cfg.activation), update=update)

@@ -54,6 +54,12 @@ TARGETS = ("nstep", "value", "cost")
 ALPHA3_RULES = ("thesis", "code")
 
 
+# CPO's fields less the unused threshold (read by cpo.trust_region_update), plus the bound.
+_FIELDS = (*(f for f in cpo.Hparams._fields if f != "safety_threshold"), "alpha3_max")
+Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
+Hparams.__doc__ = """Sweepable float32 scalars (meanings as in :class:`Config`)."""
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Config(cpo.Config):
     """LCPO settings: CPO's (:class:`lyajax.agents.cpo.Config`) plus the Lyapunov ones.
@@ -63,6 +69,7 @@ class Config(cpo.Config):
     """
 
     ALGO: ClassVar[str] = "lcpo"
+    HPARAMS: ClassVar[type] = Hparams
 
     lyapunov_target: str = "nstep"  # "nstep", "value" or "cost" (module docstring)
     lyapunov_horizon: int = 5  # N of the "nstep" target (code config)
@@ -78,23 +85,6 @@ class Config(cpo.Config):
         check_range(o, "alpha3_init", self.alpha3_init, 0.0, 1.0, lo_open=True)
         check_range(o, "alpha3_max", self.alpha3_max, self.alpha3_init, 10.0)
         check_choice(o, "alpha3_rule", self.alpha3_rule, ALPHA3_RULES)
-
-    def hparams(self) -> Hparams:
-        """The sweepable float32 scalars of this config."""
-        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
-
-
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (meanings as in :class:`Config`)."""
-
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    safety_gae_lambda: jax.Array
-    max_kl: jax.Array
-    cg_damping: jax.Array
-    value_lr: jax.Array
-    safety_lr: jax.Array
-    alpha3_max: jax.Array
 
 
 def default_config(env_name: str = "") -> Config:

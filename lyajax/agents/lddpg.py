@@ -112,7 +112,7 @@ class Config:
         DD.validate_ddpg(self, o)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
-        DD.check_widths(o, "lyapunov_hidden", self.lyapunov_hidden)
+        C.check_widths(o, "lyapunov_hidden", self.lyapunov_hidden)
         for f in ("lr_lyapunov", "lr_lagrange"):
             check_range(o, f, getattr(self, f), 0.0, 1.0)
         check_range(o, "alpha3", self.alpha3, 0.0, None)
@@ -125,12 +125,7 @@ class Config:
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``action_size`` unused)."""
-        del action_size
-        vals = (
-            self.lr_actor, self.lr_critic, self.lr_lyapunov, self.lr_lagrange, self.gamma,
-            self.tau, self.noise_std, self.alpha3, self.lagrange_init, self.lagrange_max,
-        )  # fmt: skip
-        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+        return C.float32_hparams(Hparams, self, "LDDPGConfig", action_size)
 
 
 def default_config(env_name: str, *, objective: str | None = None) -> Config:

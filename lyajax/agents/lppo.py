@@ -64,6 +64,7 @@ evaluation episodes; "zero" = final ``eval/safety_cost`` exactly 0):
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import ClassVar, NamedTuple
 
 import jax
@@ -83,18 +84,10 @@ FAMILY = "on_policy"
 LOG_LAGRANGE = "log_lagrange_multiplier"  # params key of log lambda (lagrange_update="log_adam")
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars of LPPO (PPO's plus the Lyapunov ones)."""
-
-    learning_rate: jax.Array
-    clip_eps: jax.Array
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    ent_coef: jax.Array
-    vf_coef: jax.Array
-    lyapunov_coef: jax.Array
-    lagrange_lr: jax.Array
-    alpha3_max: jax.Array
+# PPO's fields (read by ppo.make_family) plus the Lyapunov ones.
+_FIELDS = (*ppo.Hparams._fields, "lyapunov_coef", "lagrange_lr", "alpha3_max")
+Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
+Hparams.__doc__ = """Sweepable float32 scalars of LPPO (PPO's plus the Lyapunov ones)."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -102,6 +95,7 @@ class Config(ppo.Config):
     """LPPO settings: PPO's (Table 5-1, baselines) plus the Lyapunov ones below."""
 
     ALGO: ClassVar[str] = "lppo"
+    HPARAMS: ClassVar[type] = Hparams
 
     lyapunov_target: str = "cost"  # "cost": L target b (Table 5-1); "value": GAE return of b
     lyapunov_net: str = "separate"  # own 64-64 tanh net (thesis §5-3-1) or "policy_head" (code)
@@ -130,9 +124,6 @@ class Config(ppo.Config):
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
         check_range(owner, "alpha3_init", self.alpha3_init, 0.0, 1e3, lo_open=True)
         check_range(owner, "alpha3_max", self.alpha3_max, self.alpha3_init, 1e3)
-
-    def hparams(self) -> Hparams:
-        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
 
 
 # Table 5-1: the alpha3 bound per env (Point-Circle 0.8, the MuJoCo tasks 0.2).
@@ -197,102 +188,123 @@ def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None):
     return jnp.mean(term - sg(lyap) + alpha3 * safety_cost)
 
 
-def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
-    """LPPO agent; see the module docstring for every choice."""
-    cfg = config or Config()
-    act_name = cfg.activation
+# --- the ppo.Hooks of LPPO (module-level; ``make`` binds ``cfg``) ----------------------
 
-    def lyap(params, obs):
-        if cfg.lyapunov_net == "separate":
-            return common.value_apply(params["lyapunov"], obs, act_name)
-        h = common.policy_features(params["policy"], obs, act_name)
-        return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
 
-    log_adam = cfg.lagrange_update == "log_adam"
+def lyapunov_values(params: dict, obs: jax.Array, cfg: Config) -> jax.Array:
+    """L(s) ``[...]`` of ``obs [..., obs]``: the separate net, or a head on the policy trunk."""
+    if cfg.lyapunov_net == "separate":
+        return common.value_apply(params["lyapunov"], obs, cfg.activation)
+    h = common.policy_features(params["policy"], obs, cfg.activation)
+    return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
 
-    def init_params(key):
-        if cfg.lyapunov_net == "separate":
-            out = {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
-        else:
-            out = {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
-        if log_adam:  # learned by the joint Adam, as the code (notes §1.6)
-            out[LOG_LAGRANGE] = jnp.log(jnp.float32(cfg.lagrange_init))
-        return out
 
-    def init_duals():
-        return {
-            "lagrange_multiplier": cfg.lagrange_init,
-            "alpha3": cfg.alpha3_init if cfg.alpha3_adaptive else cfg.alpha3_max,
-            "alpha3_running_max": 0.0,
-        }
+def init_lyapunov_params(key, *, obs_size: int, cfg: Config) -> dict:
+    """``{"lyapunov": ...}`` (and log lambda for ``"log_adam"``), hook ``init_params``."""
+    if cfg.lyapunov_net == "separate":
+        out = {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
+    else:
+        out = {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
+    if cfg.lagrange_update == "log_adam":  # learned by the joint Adam, as the code (notes §1.6)
+        out[LOG_LAGRANGE] = jnp.log(jnp.float32(cfg.lagrange_init))
+    return out
 
-    def prepare(state, rollout, batch):
-        tr, hp = rollout.transitions, state.hparams
-        l_s = lyap(state.params, batch["obs"])
-        if cfg.lyapunov_target == "cost":
-            target = tr.safety_cost
-        else:
-            l_next = lyap(state.params, batch["next_obs"])
-            _, target = gae_batch(
-                tr.safety_cost, l_s, l_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda
-            )
-        return {"lyap_old": l_s, "lyap_target": target}
 
-    def loss(params, mb, state, r):
-        hp, duals = state.hparams, state.duals
-        l_s, l_next = lyap(params, mb["obs"]), lyap(params, mb["next_obs"])
-        l_loss = ppo_loss.value_loss(
-            l_s, mb["lyap_old"], mb["lyap_target"], hp.clip_eps, cfg.clip_lyapunov_loss
+def init_duals(*, cfg: Config) -> dict:
+    """lambda0, alpha3 (its start, or the bound if not adaptive), the code rule's running max."""
+    return {
+        "lagrange_multiplier": cfg.lagrange_init,
+        "alpha3": cfg.alpha3_init if cfg.alpha3_adaptive else cfg.alpha3_max,
+        "alpha3_running_max": 0.0,
+    }
+
+
+def lyapunov_targets(state, rollout, batch: dict, *, cfg: Config) -> dict:
+    """``[T, N]`` ``lyap_old`` (L(s) before the update) and ``lyap_target`` (b, or the
+    GAE return of b with L as its critic), hook ``prepare``."""
+    tr, hp = rollout.transitions, state.hparams
+    l_s = lyapunov_values(state.params, batch["obs"], cfg)
+    if cfg.lyapunov_target == "cost":
+        target = tr.safety_cost
+    else:
+        l_next = lyapunov_values(state.params, batch["next_obs"], cfg)
+        _, target = gae_batch(
+            tr.safety_cost, l_s, l_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda
         )
-        b, alpha3 = mb["safety_cost"], duals["alpha3"]
-        sg = jax.lax.stop_gradient
-        delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
-        clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
-        delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip) if clip is not None else delta
-        if log_adam:  # code: l_lambda sg(lambda) - sg(l_lambda) log lambda (notes §1.6)
-            log_lam = params[LOG_LAGRANGE]
-            total = sg(jnp.exp(log_lam)) * delta_pi - sg(delta) * log_lam
-        else:
-            total = sg(duals["lagrange_multiplier"]) * delta_pi
-        total = total + hp.lyapunov_coef * l_loss
-        return total, {M.LYAPUNOV_LOSS: l_loss, M.LYAPUNOV_DELTA: delta}
+    return {"lyap_old": l_s, "lyap_target": target}
 
-    def projected_multiplier(state, batch):
-        """``max(0, lambda + lagrange_lr * L_lambda)`` at the updated params (Alg. 4)."""
-        p = state.params
-        mean, log_std = common.policy_apply(p["policy"], batch["obs"], act_name)
-        r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
-        l_s, l_next = lyap(p, batch["obs"]), lyap(p, batch["next_obs"])
-        delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], state.duals["alpha3"])
-        lam = state.duals["lagrange_multiplier"] + state.hparams.lagrange_lr * delta
-        return jnp.maximum(0.0, lam)
 
-    def post_update(state, batch, rollout):
-        hp, duals = state.hparams, state.duals
-        if log_adam:
-            lam = jnp.exp(state.params[LOG_LAGRANGE])
-        else:
-            lam = projected_multiplier(state, batch)
-        alpha3, run_max = duals["alpha3"], duals["alpha3_running_max"]
-        if cfg.alpha3_adaptive:
-            alpha3, run_max = alpha3_update(
-                alpha3,
-                run_max,
-                jnp.sum(rollout.transitions.safety_cost),
-                rollout.episode_safety_cost,
-                rollout.episodes_ended,
-                hp.alpha3_max,
-                cfg.alpha3_rule,
-            )
-        new = {"lagrange_multiplier": lam, "alpha3": alpha3, "alpha3_running_max": run_max}
-        metrics = {M.LAGRANGE_MULTIPLIER: lam, M.ALPHA3: alpha3}
-        return new, metrics
+def lyapunov_loss(params: dict, mb: dict, state, r: jax.Array, *, cfg: Config):
+    """The Lyapunov part of the minibatch loss (eq. 4-12 plus the L fit), hook ``loss``.
 
+    ``lambda Delta_pi + lyapunov_coef L_loss`` with lambda stop-gradient'd (projected
+    update) or ``exp(log lambda) Delta_pi - sg(Delta) log lambda`` (``"log_adam"``, code).
+    """
+    hp, duals = state.hparams, state.duals
+    l_s, l_next = (
+        lyapunov_values(params, mb["obs"], cfg),
+        lyapunov_values(params, mb["next_obs"], cfg),
+    )
+    l_loss = ppo_loss.value_loss(
+        l_s, mb["lyap_old"], mb["lyap_target"], hp.clip_eps, cfg.clip_lyapunov_loss
+    )
+    b, alpha3 = mb["safety_cost"], duals["alpha3"]
+    sg = jax.lax.stop_gradient
+    delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
+    clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
+    delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip) if clip is not None else delta
+    if cfg.lagrange_update == "log_adam":  # code: l_lambda sg(lambda) - sg(l_lambda) log lambda
+        log_lam = params[LOG_LAGRANGE]
+        total = sg(jnp.exp(log_lam)) * delta_pi - sg(delta) * log_lam
+    else:
+        total = sg(duals["lagrange_multiplier"]) * delta_pi
+    total = total + hp.lyapunov_coef * l_loss
+    return total, {M.LYAPUNOV_LOSS: l_loss, M.LYAPUNOV_DELTA: delta}
+
+
+def projected_multiplier(state, batch: dict, cfg: Config) -> jax.Array:
+    """``max(0, lambda + lagrange_lr * L_lambda)`` at the updated params (Alg. 4)."""
+    p = state.params
+    mean, log_std = common.policy_apply(p["policy"], batch["obs"], cfg.activation)
+    r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
+    l_s, l_next = lyapunov_values(p, batch["obs"], cfg), lyapunov_values(p, batch["next_obs"], cfg)
+    delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], state.duals["alpha3"])
+    lam = state.duals["lagrange_multiplier"] + state.hparams.lagrange_lr * delta
+    return jnp.maximum(0.0, lam)
+
+
+def update_duals(state, batch: dict, rollout, *, cfg: Config):
+    """lambda (projected step, or exp of the learned log) and alpha3 (eq. 4-13 or the
+    code's rule) after SGD, hook ``post_update``. Returns ``(duals, metrics)``."""
+    hp, duals = state.hparams, state.duals
+    if cfg.lagrange_update == "log_adam":
+        lam = jnp.exp(state.params[LOG_LAGRANGE])
+    else:
+        lam = projected_multiplier(state, batch, cfg)
+    alpha3, run_max = duals["alpha3"], duals["alpha3_running_max"]
+    if cfg.alpha3_adaptive:
+        alpha3, run_max = alpha3_update(
+            alpha3,
+            run_max,
+            jnp.sum(rollout.transitions.safety_cost),
+            rollout.episode_safety_cost,
+            rollout.episodes_ended,
+            hp.alpha3_max,
+            cfg.alpha3_rule,
+        )
+    new = {"lagrange_multiplier": lam, "alpha3": alpha3, "alpha3_running_max": run_max}
+    metrics = {M.LAGRANGE_MULTIPLIER: lam, M.ALPHA3: alpha3}
+    return new, metrics
+
+
+def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
+    """LPPO agent: :func:`lyajax.agents.ppo.make_family` with the hooks above."""
+    cfg = config or Config()
     hooks = ppo.Hooks(
-        init_params=init_params,
-        init_duals=init_duals,
-        prepare=prepare,
-        loss=loss,
-        post_update=post_update,
+        init_params=functools.partial(init_lyapunov_params, obs_size=obs_size, cfg=cfg),
+        init_duals=functools.partial(init_duals, cfg=cfg),
+        prepare=functools.partial(lyapunov_targets, cfg=cfg),
+        loss=functools.partial(lyapunov_loss, cfg=cfg),
+        post_update=functools.partial(update_duals, cfg=cfg),
     )
     return ppo.make_family(obs_size, action_size, cfg, hooks)

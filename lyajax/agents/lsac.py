@@ -57,7 +57,7 @@ from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses import sac as S
 from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
+from lyajax.train.config import check_choice, check_positive_int
 from lyajax.types import Agent, OffPolicyBatch
 
 FAMILY = "off_policy"
@@ -96,28 +96,10 @@ class Hparams(NamedTuple):
 def _check_common(o: str, cfg: Any, lr_fields: tuple[str, ...]) -> None:
     """Validation shared by the LSAC and SSAC configs (same field names)."""
     check_choice(o, "activation", cfg.activation, ("tanh", "relu", "elu"))
-    for f in lr_fields:
-        check_range(o, f, getattr(cfg, f), 0.0, 1.0)
-    check_range(o, "gamma", cfg.gamma, 0.0, 1.0, hi_open=True)
-    check_range(o, "tau", cfg.tau, 0.0, 1.0, lo_open=True)
-    check_range(o, "alpha_init", cfg.alpha_init, 0.0, None, lo_open=True)
-    check_range(o, "lagrange_min", cfg.lagrange_min, 0.0, None)
-    check_range(o, "lagrange_max", cfg.lagrange_max, cfg.lagrange_min, None, lo_open=True)
-    check_range(o, "lagrange_init", cfg.lagrange_init, cfg.lagrange_min, cfg.lagrange_max)
-    if cfg.target_entropy is not None:
-        check_range(o, "target_entropy", cfg.target_entropy)
+    C.check_learning(o, cfg, lr_fields)
+    C.check_temperature(o, cfg, multiplier=True)
     for f in ("actor_hidden", "critic_hidden", "safety_hidden"):
-        widths = getattr(cfg, f)
-        if not widths or any(int(h) < 1 for h in widths):
-            raise ValueError(f"{o}.{f} = {widths!r} must be non-empty widths >= 1")
-
-
-def _entropy(cfg: Any, owner: str, action_size: int | None) -> float:
-    if cfg.target_entropy is not None:
-        return cfg.target_entropy
-    if action_size is None:
-        raise ValueError(f"{owner}.hparams: target_entropy is None; pass action_size")
-    return -float(action_size)
+        C.check_widths(o, f, getattr(cfg, f))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -177,19 +159,11 @@ class Config:
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
         lrs = ("lr_actor", "lr_critic", "lr_lyapunov", "lr_lagrange", "lr_alpha")
         _check_common(o, self, lrs)
-        if self.lyapunov == "cost":  # thesis §5-5: alpha3 in [0, 1) for a cost Lyapunov
-            check_range(o, "alpha3", self.alpha3, 0.0, 1.0, hi_open=True)
-        else:
-            check_range(o, "alpha3", self.alpha3, 0.0, None)
+        C.check_alpha3(o, self.alpha3, self.lyapunov)
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        vals = (
-            self.lr_actor, self.lr_critic, self.lr_lyapunov, self.lr_lagrange, self.lr_alpha,
-            self.gamma, self.tau, self.alpha3, _entropy(self, "LSACConfig", action_size),
-            self.alpha_init, self.lagrange_init, self.lagrange_min, self.lagrange_max,
-        )  # fmt: skip
-        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+        return C.float32_hparams(Hparams, self, "LSACConfig", action_size)
 
 
 def default_config(env_name: str, *, source: str = "thesis") -> Config:
@@ -246,11 +220,7 @@ def init_state(key, obs_size, action_size, cfg, hp, tx) -> SafeSACState:
     safety = C.lyapunov_init(
         k_l, obs_size, action_size, cfg.safety_hidden, cfg.head, cfg.lyapunov_features
     )
-    log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
-    log_lag = LG.project_log_multiplier(
-        jnp.log(jnp.maximum(hp.lagrange_init, LG.LOG_FLOOR_VALUE)), hp.lagrange_min,
-        hp.lagrange_max,
-    ).astype(jnp.float32)  # fmt: skip
+    log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return SafeSACState(
         actor, critic, safety, actor, critic, safety, log_alpha, log_lag,
         tx.init(actor), tx.init(critic), tx.init(safety), tx.init(log_alpha), tx.init(log_lag), hp,
@@ -270,8 +240,8 @@ def reward_sac_terms(cfg, params, st: SafeSACState, key, tr, a_next, logp_next):
     target = S.soft_q_target(tr.reward, tr.terminated, next_q, logp_next,
                              jax.lax.stop_gradient(alpha), st.hparams.gamma, "reward")  # fmt: skip
     q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
-    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
-    a_pi, logp = sample(jax.random.split(key, tr.obs.shape[0]), actor, tr.obs, cfg.activation)
+    keys = jax.random.split(key, tr.obs.shape[0])
+    a_pi, logp = C.actor_sample_batch(keys, actor, tr.obs, cfg.activation)
     q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi)
     return q_loss, S.actor_loss(logp, q_pi, alpha, "reward"), a_pi, logp, alpha
 
@@ -293,10 +263,9 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     actor, _, lyap, log_alpha, log_lag = params
     hp, tr, ed, act_fn = st.hparams, batch.main, batch.edge, cfg.activation
     l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
-    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
     k_targ, k_pi, k_edge = jax.random.split(key, 3)
-    a_next, logp_next = sample(jax.random.split(k_targ, tr.obs.shape[0]), st.target_actor,
-                               tr.next_obs, act_fn)  # fmt: skip
+    targ_keys = jax.random.split(k_targ, tr.obs.shape[0])
+    a_next, logp_next = C.actor_sample_batch(targ_keys, st.target_actor, tr.next_obs, act_fn)
     q_loss, sac_loss, _, logp, alpha = reward_sac_terms(
         cfg, params, st, k_pi, tr, a_next, logp_next
     )
@@ -306,7 +275,8 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     l_target = LY.lyapunov_target(cfg.lyapunov, tr.safety_cost, tr.terminated, next_l, hp.gamma)
     l_loss = LY.lyapunov_critic_loss(l_batch(lyap, tr.obs, tr.action), l_target)
     frozen = jax.lax.stop_gradient(lyap)
-    a_edge, _ = sample(jax.random.split(k_edge, ed.obs.shape[0]), actor, ed.next_obs, act_fn)
+    edge_keys = jax.random.split(k_edge, ed.obs.shape[0])
+    a_edge, _ = C.actor_sample_batch(edge_keys, actor, ed.next_obs, act_fn)
     l_next_e = l_batch(frozen, ed.next_obs, a_edge)
     delta = LY.lyapunov_delta(
         l_next_e, l_batch(frozen, ed.obs, ed.action), ed.safety_cost, hp.alpha3
@@ -334,9 +304,9 @@ def apply_grads(tx, st: SafeSACState, grads, lr_scale, lr_safety, decay_lagrange
                                 lr_safety * lr_scale)  # fmt: skip
     log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[3],
                                    hp.lr_alpha * lr_scale)  # fmt: skip
-    lag_lr = hp.lr_lagrange * (lr_scale if decay_lagrange_lr else 1.0)
-    log_lag, opt_m = optim.apply(tx, st.opt_lagrange, st.log_lagrange, grads[4], lag_lr)
-    log_lag = LG.project_log_multiplier(log_lag, hp.lagrange_min, hp.lagrange_max)
+    log_lag, opt_m = C.lagrange_step(
+        tx, st.opt_lagrange, st.log_lagrange, grads[4], hp, lr_scale, decay_lagrange_lr
+    )
     keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)
     return st._replace(
         actor=actor, critic=critic, safety_critic=safety, log_alpha=log_alpha,

@@ -9,6 +9,8 @@
 - :func:`minibatch_sgd`: E epochs x M shuffled minibatches in ``lax.scan`` (baselines PPO2).
 - :class:`OnPolicyState`, the agent-state convention of the on-policy trainer: a NamedTuple
   with an ``hparams`` field (the trainer swaps it in to vmap over hyperparameters).
+- :func:`make_act` (the policy's ``act``) and :func:`check_hidden`, shared by the PPO and
+  CPO families.
 """
 
 from __future__ import annotations
@@ -105,6 +107,30 @@ def sample_action(key, mean, log_std, deterministic: bool):
     """Sample (or take the mean) and its log-prob; no squash (baselines DiagGaussian)."""
     action = mean if deterministic else gaussian_sample(key, mean, log_std)
     return action, gaussian_log_prob(action, mean, log_std)
+
+
+def make_act(normalize: bool, activation: str = "tanh") -> Callable:
+    """``act(key, state, obs, deterministic=False) -> (action, extras)`` for ONE obs.
+
+    Observations are normalised with ``state.obs_stats`` when ``normalize`` (static);
+    extras are ``log_prob []``, ``mean [act]`` and ``log_std [act]``.
+    """
+
+    def act(key, state, obs, deterministic=False):
+        x = normalize_obs(state.obs_stats, obs, normalize)
+        mean, log_std = policy_apply(state.params["policy"], x, activation)
+        action, log_prob = sample_action(key, mean, log_std, deterministic)
+        return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
+
+    return act
+
+
+def check_hidden(owner: str, field: str, sizes: Any) -> None:
+    """``ValueError`` unless ``sizes`` is a non-empty tuple of ints > 0 (a layer-width list)."""
+    if not (
+        isinstance(sizes, tuple) and sizes and all(isinstance(h, int) and h > 0 for h in sizes)
+    ):
+        raise ValueError(f"{owner}.{field} = {sizes!r} must be a non-empty tuple of ints > 0")
 
 
 # --- observation normalisation ---------------------------------------------------------

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 
 from lyajax import nets, optim
 from lyajax.agents import onpolicy_common as common
+from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_log_prob
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
@@ -56,6 +57,7 @@ class Config:
     """PPO settings; defaults = Table 5-1 (Point-Circle) and baselines PPO2 (notes §1.6)."""
 
     ALGO: ClassVar[str] = "ppo"
+    HPARAMS: ClassVar[type] = Hparams  # what :meth:`hparams` returns (extended by LPPO/SPPO)
 
     hidden: tuple = (64, 64)  # hidden widths of policy and value nets (thesis §5-3-1)
     activation: str = "tanh"  # hidden activation (thesis §5-3-1)
@@ -79,14 +81,7 @@ class Config:
 
     def _validate(self) -> None:
         owner = f"{self.ALGO}.Config"
-        if (
-            not isinstance(self.hidden, tuple)
-            or not self.hidden
-            or not all(isinstance(h, int) and h > 0 for h in self.hidden)
-        ):
-            raise ValueError(
-                f"{owner}.hidden = {self.hidden!r} must be a non-empty tuple of ints > 0"
-            )
+        common.check_hidden(owner, "hidden", self.hidden)
         check_choice(owner, "activation", self.activation, tuple(nets.ACTIVATIONS))
         check_positive_int(owner, "num_epochs", self.num_epochs)
         check_positive_int(owner, "num_minibatches", self.num_minibatches)
@@ -101,7 +96,8 @@ class Config:
         check_range(owner, "init_log_std", self.init_log_std, -20.0, 2.0)
 
     def hparams(self) -> Hparams:
-        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
+        """The ``HPARAMS`` fields of this config as float32 scalars (vmappable)."""
+        return float32_hparams(self.HPARAMS, self)
 
 
 # Table 5-1 per env (minibatch count, learning rate, entropy); other envs: baselines.
@@ -155,118 +151,134 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
 def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -> Agent:
     """The PPO-family agent: baselines PPO2 update plus the extensions in ``hooks``.
 
-    ``act`` returns extras ``log_prob []``, ``mean [act]``, ``log_std [act]``.
-    ``update(key, state, rollout)`` computes values of ``obs`` and of the TRUE
-    ``next_obs`` with the pre-update params, GAE (``lyajax.losses.gae``), runs
-    ``num_epochs x num_minibatches`` Adam steps on the joint loss
-    ``-J_clip + vf_coef * L_V - ent_coef * H + hooks.loss``, calls
-    ``hooks.post_update``, and finally merges the rollout's observations into the
-    normaliser (after SGD, so the ratio starts at exactly 1).
+    ``act`` returns extras ``log_prob []``, ``mean [act]``, ``log_std [act]``
+    (:func:`lyajax.agents.onpolicy_common.make_act`); ``init`` is :func:`init_state` and
+    ``update(key, state, rollout, lr_scale=1.0)`` is :func:`update_step`.
     """
     tx = optim.adam(eps=config.adam_eps, max_grad_norm=config.max_grad_norm or None)
-    act_name = config.activation
 
     def init(key, hparams=None):
-        k_pi, k_v, k_x = jax.random.split(key, 3)
-        params = {
-            "policy": common.policy_init(
-                k_pi, obs_size, action_size, config.hidden, config.init_log_std
-            ),
-            "value": common.value_init(k_v, obs_size, config.hidden),
-        }
-        params.update(hooks.init_params(k_x))
-        return common.OnPolicyState(
-            params=params,
-            opt_state=tx.init(params),
-            obs_stats=common.stats_init(obs_size),
-            hparams=config.hparams() if hparams is None else hparams,
-            duals={k: jnp.float32(v) for k, v in hooks.init_duals().items()},
-            num_updates=jnp.zeros((), jnp.int32),
-        )
-
-    def act(key, state, obs, deterministic=False):
-        x = common.normalize_obs(state.obs_stats, obs, config.normalize_obs)
-        mean, log_std = common.policy_apply(state.params["policy"], x, act_name)
-        action, log_prob = common.sample_action(key, mean, log_std, deterministic)
-        return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
-
-    def prepare(state, rollout):
-        tr, hp = rollout.transitions, state.hparams
-        norm = lambda o: common.normalize_obs(state.obs_stats, o, config.normalize_obs)
-        obs, next_obs = norm(tr.obs), norm(tr.next_obs)
-        v = common.value_apply(state.params["value"], obs, act_name)
-        v_next = common.value_apply(state.params["value"], next_obs, act_name)
-        adv, ret = gae_batch(
-            tr.reward, v, v_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda
-        )
-        batch = {
-            "obs": obs,
-            "next_obs": next_obs,
-            "action": tr.action,
-            "log_prob": rollout.extras["log_prob"],
-            "value": v,
-            "adv": adv,
-            "ret": ret,
-            "safety_cost": tr.safety_cost,
-            "terminated": tr.terminated,
-            "truncated": tr.truncated,
-        }
-        batch.update(hooks.prepare(state, rollout, batch))
-        return common.flatten_time_env(batch)
-
-    def minibatch_loss(params, mb, state):
-        hp = state.hparams
-        mean, log_std = common.policy_apply(params["policy"], mb["obs"], act_name)
-        log_prob = gaussian_log_prob(mb["action"], mean, log_std)
-        adv = ppo_loss.normalize(mb["adv"]) if config.normalize_advantages else mb["adv"]
-        pg, diag = ppo_loss.policy_loss(log_prob, mb["log_prob"], adv, hp.clip_eps)
-        v = common.value_apply(params["value"], mb["obs"], act_name)
-        vf = ppo_loss.value_loss(v, mb["value"], mb["ret"], hp.clip_eps, config.clip_value_loss)
-        entropy = jnp.mean(gaussian_entropy(log_std))
-        extra, extra_metrics = hooks.loss(
-            params, mb, state, ppo_loss.ratio(log_prob, mb["log_prob"])
-        )
-        loss = pg + hp.vf_coef * vf - hp.ent_coef * entropy + extra
-        metrics = {
-            "train/policy_loss": pg,
-            "train/value_loss": vf,
-            "train/entropy": entropy,
-            "train/loss": loss,
-            **diag,
-            **extra_metrics,
-        }
-        return loss, metrics
+        return init_state(key, obs_size, action_size, config, hooks, tx, hparams)
 
     def update(key, state, rollout, lr_scale=1.0):
-        batch_size = _check_batch(config, rollout)
-        hp = state.hparams
-        batch = prepare(state, rollout)
-        lr = hp.learning_rate * lr_scale
-        params, opt_state, metrics = common.minibatch_sgd(
-            key,
-            state.params,
-            state.opt_state,
-            batch,
-            lambda p, mb: minibatch_loss(p, mb, state),
-            tx,
-            lr,
-            config.num_epochs,
-            config.num_minibatches,
-        )
-        state = state._replace(params=params, opt_state=opt_state)
-        duals, extra_metrics = hooks.post_update(state, batch, rollout)
-        obs_stats = state.obs_stats
-        if config.normalize_obs:
-            obs_stats = common.stats_update(
-                obs_stats, rollout.transitions.obs.reshape(batch_size, -1)
-            )
-        state = state._replace(duals=duals, obs_stats=obs_stats, num_updates=state.num_updates + 1)
-        metrics = dict(metrics, **extra_metrics)
-        metrics["train/learning_rate"] = lr
-        metrics["train/explained_variance"] = _explained_variance(batch["value"], batch["ret"])
-        return state, metrics
+        return update_step(key, state, rollout, lr_scale, config, hooks, tx)
 
+    act = common.make_act(config.normalize_obs, config.activation)
     return Agent(init=init, act=act, update=update)
+
+
+def init_state(
+    key, obs_size: int, action_size: int, config: Config, hooks: Hooks, tx, hparams=None
+) -> common.OnPolicyState:
+    """Policy and value params (plus ``hooks.init_params``), one Adam state over all of them,
+    a fresh normaliser, ``hooks.init_duals`` as float32; ``hparams`` defaults to the config's."""
+    k_pi, k_v, k_x = jax.random.split(key, 3)
+    params = {
+        "policy": common.policy_init(
+            k_pi, obs_size, action_size, config.hidden, config.init_log_std
+        ),
+        "value": common.value_init(k_v, obs_size, config.hidden),
+    }
+    params.update(hooks.init_params(k_x))
+    return common.OnPolicyState(
+        params=params,
+        opt_state=tx.init(params),
+        obs_stats=common.stats_init(obs_size),
+        hparams=config.hparams() if hparams is None else hparams,
+        duals={k: jnp.float32(v) for k, v in hooks.init_duals().items()},
+        num_updates=jnp.zeros((), jnp.int32),
+    )
+
+
+def prepare_batch(state, rollout: Any, config: Config, hooks: Hooks) -> dict:
+    """The flat ``[T*N]`` SGD batch of a rollout, from the pre-update params.
+
+    Normalised ``obs`` and TRUE ``next_obs``, their values, GAE advantages ``adv`` and
+    lambda-returns ``ret`` (:func:`lyajax.losses.gae.gae_batch`), the collection-time
+    ``log_prob``, safety cost and done flags, plus the fields of ``hooks.prepare``.
+    """
+    tr, hp = rollout.transitions, state.hparams
+    act_name = config.activation
+    norm = lambda o: common.normalize_obs(state.obs_stats, o, config.normalize_obs)
+    obs, next_obs = norm(tr.obs), norm(tr.next_obs)
+    v = common.value_apply(state.params["value"], obs, act_name)
+    v_next = common.value_apply(state.params["value"], next_obs, act_name)
+    adv, ret = gae_batch(tr.reward, v, v_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda)
+    batch = {
+        "obs": obs,
+        "next_obs": next_obs,
+        "action": tr.action,
+        "log_prob": rollout.extras["log_prob"],
+        "value": v,
+        "adv": adv,
+        "ret": ret,
+        "safety_cost": tr.safety_cost,
+        "terminated": tr.terminated,
+        "truncated": tr.truncated,
+    }
+    batch.update(hooks.prepare(state, rollout, batch))
+    return common.flatten_time_env(batch)
+
+
+def minibatch_loss(params, mb: dict, state, config: Config, hooks: Hooks):
+    """Joint loss of one minibatch: ``-J_clip + vf_coef L_V - ent_coef H + hooks.loss``.
+
+    J_clip is eq. (4-11) on (optionally normalised) advantages, L_V the (optionally
+    PPO2-clipped) value loss; ``hooks.loss`` gets the ``[B]`` ratio with gradient.
+    Returns ``(loss, metrics)``.
+    """
+    hp, act_name = state.hparams, config.activation
+    mean, log_std = common.policy_apply(params["policy"], mb["obs"], act_name)
+    log_prob = gaussian_log_prob(mb["action"], mean, log_std)
+    adv = ppo_loss.normalize(mb["adv"]) if config.normalize_advantages else mb["adv"]
+    pg, diag = ppo_loss.policy_loss(log_prob, mb["log_prob"], adv, hp.clip_eps)
+    v = common.value_apply(params["value"], mb["obs"], act_name)
+    vf = ppo_loss.value_loss(v, mb["value"], mb["ret"], hp.clip_eps, config.clip_value_loss)
+    entropy = jnp.mean(gaussian_entropy(log_std))
+    extra, extra_metrics = hooks.loss(params, mb, state, ppo_loss.ratio(log_prob, mb["log_prob"]))
+    loss = pg + hp.vf_coef * vf - hp.ent_coef * entropy + extra
+    metrics = {
+        "train/policy_loss": pg,
+        "train/value_loss": vf,
+        "train/entropy": entropy,
+        "train/loss": loss,
+        **diag,
+        **extra_metrics,
+    }
+    return loss, metrics
+
+
+def update_step(key, state, rollout: Any, lr_scale, config: Config, hooks: Hooks, tx):
+    """One PPO-family update: :func:`prepare_batch`, ``num_epochs x num_minibatches`` Adam
+    steps on :func:`minibatch_loss` (:func:`lyajax.agents.onpolicy_common.minibatch_sgd`),
+    ``hooks.post_update``, then the rollout's observations merged into the normaliser
+    (after SGD, so the ratio starts at exactly 1). Returns ``(state, metrics)``.
+    """
+    batch_size = _check_batch(config, rollout)
+    hp = state.hparams
+    batch = prepare_batch(state, rollout, config, hooks)
+    lr = hp.learning_rate * lr_scale
+    params, opt_state, metrics = common.minibatch_sgd(
+        key,
+        state.params,
+        state.opt_state,
+        batch,
+        lambda p, mb: minibatch_loss(p, mb, state, config, hooks),
+        tx,
+        lr,
+        config.num_epochs,
+        config.num_minibatches,
+    )
+    state = state._replace(params=params, opt_state=opt_state)
+    duals, extra_metrics = hooks.post_update(state, batch, rollout)
+    obs_stats = state.obs_stats
+    if config.normalize_obs:
+        obs_stats = common.stats_update(obs_stats, rollout.transitions.obs.reshape(batch_size, -1))
+    state = state._replace(duals=duals, obs_stats=obs_stats, num_updates=state.num_updates + 1)
+    metrics = dict(metrics, **extra_metrics)
+    metrics["train/learning_rate"] = lr
+    metrics["train/explained_variance"] = _explained_variance(batch["value"], batch["ret"])
+    return state, metrics
 
 
 def _check_batch(config: Config, rollout: Any) -> int:

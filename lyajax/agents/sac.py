@@ -32,7 +32,7 @@ from lyajax.agents import common as C
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import sac as S
 from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_range
+from lyajax.train.config import check_choice
 from lyajax.types import Agent, OffPolicyBatch
 
 FAMILY = "off_policy"
@@ -79,30 +79,16 @@ class Config:
     alpha_init: float = 1.0
 
     def __post_init__(self):
-        check_choice("SACConfig", "objective", self.objective, S.OBJECTIVES)
-        check_choice("SACConfig", "activation", self.activation, ("relu", "tanh", "elu"))
-        for f in ("lr_actor", "lr_critic", "lr_alpha"):
-            check_range("SACConfig", f, getattr(self, f), 0.0, 1.0)
-        check_range("SACConfig", "gamma", self.gamma, 0.0, 1.0, hi_open=True)
-        check_range("SACConfig", "tau", self.tau, 0.0, 1.0, lo_open=True)
-        check_range("SACConfig", "alpha_init", self.alpha_init, 0.0, None, lo_open=True)
-        if self.target_entropy is not None:
-            check_range("SACConfig", "target_entropy", self.target_entropy)
-        if not self.hidden or any(int(h) < 1 for h in self.hidden):
-            raise ValueError(f"SACConfig.hidden = {self.hidden!r} must be non-empty widths >= 1")
+        o = "SACConfig"
+        check_choice(o, "objective", self.objective, S.OBJECTIVES)
+        check_choice(o, "activation", self.activation, ("relu", "tanh", "elu"))
+        C.check_learning(o, self, ("lr_actor", "lr_critic", "lr_alpha"))
+        C.check_temperature(o, self, multiplier=False)
+        C.check_widths(o, "hidden", self.hidden)
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        ent = self.target_entropy
-        if ent is None:
-            if action_size is None:
-                raise ValueError("SACConfig.hparams: target_entropy is None; pass action_size")
-            ent = -float(action_size)
-        f = lambda x: jnp.asarray(x, jnp.float32)
-        return Hparams(
-            f(self.lr_actor), f(self.lr_critic), f(self.lr_alpha), f(self.gamma), f(self.tau),
-            f(ent), f(self.alpha_init),
-        )  # fmt: skip
+        return C.float32_hparams(Hparams, self, "SACConfig", action_size)
 
 
 def default_config(env_name: str, *, source: str = "thesis", objective: str | None = None):
@@ -132,65 +118,91 @@ class SACState(NamedTuple):
     hparams: Hparams
 
 
+def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=None) -> SACState:
+    """Fresh SAC state: actor, twin Q, target copies, log alpha0, Adam states.
+
+    ``hparams`` defaults to ``cfg.hparams(action_size)``.
+    """
+    hp = cfg.hparams(action_size) if hparams is None else hparams
+    k_a, k_q = jax.random.split(key)
+    actor = C.actor_init(k_a, obs_size, action_size, cfg.hidden)
+    critic = C.q_init(k_q, obs_size, action_size, cfg.hidden)
+    log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
+    return SACState(
+        actor, critic, actor, critic, log_alpha,
+        tx.init(actor), tx.init(critic), tx.init(log_alpha), hp,
+    )  # fmt: skip
+
+
+def params_of(st: SACState) -> tuple:
+    """The differentiated part of the state, in the order :func:`losses` expects."""
+    return (st.actor, st.critic, st.log_alpha)
+
+
+def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
+    """Sum of the SAC losses and the metrics (module docstring); pure, for tests too.
+
+    Args:
+        cfg: the config (static choices).
+        params: ``(actor, critic, log_alpha)`` differentiated.
+        st: the agent state (targets, hparams).
+        key: PRNG key.
+        batch: only ``batch.main`` ``[B]`` is used.
+
+    Returns:
+        ``(total, aux)``: the three losses touch disjoint parameters (stop-gradients
+        inside), so one gradient of their sum gives each its own gradient.
+    """
+    actor, critic, log_alpha = params
+    hp, tr, act_fn = st.hparams, batch.main, cfg.activation
+    q_batch = C.batched(C.q_apply, act_fn)
+    k_next, k_pi = jax.random.split(key)
+    bsz = tr.obs.shape[0]
+    a_next, logp_next = C.actor_sample_batch(
+        jax.random.split(k_next, bsz), st.target_actor, tr.next_obs, act_fn
+    )
+    next_q = q_batch(st.target_critic, tr.next_obs, a_next)
+    alpha = jnp.exp(log_alpha)
+    signal = tr.cost if cfg.objective == "cost" else tr.reward
+    target = S.soft_q_target(
+        signal, tr.terminated, next_q, logp_next, jax.lax.stop_gradient(alpha), hp.gamma,
+        cfg.objective,
+    )  # fmt: skip
+    q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
+    a_pi, logp = C.actor_sample_batch(jax.random.split(k_pi, bsz), actor, tr.obs, act_fn)
+    q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi)
+    pi_loss = S.actor_loss(logp, q_pi, alpha, cfg.objective)
+    t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
+    aux = {M.CRITIC_LOSS: q_loss, M.ACTOR_LOSS: pi_loss, M.ALPHA_LOSS: t_loss,
+           M.ALPHA: alpha, M.ENTROPY: -jnp.mean(logp)}  # fmt: skip
+    return q_loss + pi_loss + t_loss, aux
+
+
+def apply_grads(tx, st: SACState, grads, lr_scale) -> SACState:
+    """One Adam step of actor, critics and log alpha, then Polyak targets (tau)."""
+    hp = st.hparams
+    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
+    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1], hp.lr_critic * lr_scale)
+    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[2], hp.lr_alpha * lr_scale)
+    return st._replace(
+        actor=actor, critic=critic, log_alpha=log_alpha,
+        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
+        target_critic=C.soft_update(st.target_critic, critic, hp.tau),
+        opt_actor=opt_a, opt_critic=opt_q, opt_alpha=opt_t,
+    )  # fmt: skip
+
+
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the SAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg, act_fn = config, config.activation
+    cfg = config
     tx = optim.adam()
-    q_batch = C.batched(C.q_apply, act_fn)
 
     def init(key, hparams: Hparams | None = None) -> SACState:
-        hp = cfg.hparams(action_size) if hparams is None else hparams
-        k_a, k_q = jax.random.split(key)
-        actor = C.actor_init(k_a, obs_size, action_size, cfg.hidden)
-        critic = C.q_init(k_q, obs_size, action_size, cfg.hidden)
-        log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
-        return SACState(
-            actor, critic, actor, critic, log_alpha,
-            tx.init(actor), tx.init(critic), tx.init(log_alpha), hp,
-        )  # fmt: skip
-
-    def losses(actor, critic, log_alpha, st: SACState, key, batch):
-        hp, tr = st.hparams, batch.main
-        k_next, k_pi = jax.random.split(key)
-        bsz = tr.obs.shape[0]
-        sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
-        a_next, logp_next = sample(
-            jax.random.split(k_next, bsz), st.target_actor, tr.next_obs, act_fn
-        )
-        next_q = q_batch(st.target_critic, tr.next_obs, a_next)
-        alpha = jnp.exp(log_alpha)
-        signal = tr.cost if cfg.objective == "cost" else tr.reward
-        target = S.soft_q_target(
-            signal, tr.terminated, next_q, logp_next, jax.lax.stop_gradient(alpha), hp.gamma,
-            cfg.objective,
-        )  # fmt: skip
-        q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
-        a_pi, logp = sample(jax.random.split(k_pi, bsz), actor, tr.obs, act_fn)
-        pi_loss = S.actor_loss(logp, q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi), alpha,
-                               cfg.objective)  # fmt: skip
-        t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
-        aux = {M.CRITIC_LOSS: q_loss, M.ACTOR_LOSS: pi_loss, M.ALPHA_LOSS: t_loss,
-               M.ALPHA: alpha, M.ENTROPY: -jnp.mean(logp)}  # fmt: skip
-        return q_loss + pi_loss + t_loss, aux
+        return init_state(key, obs_size, action_size, cfg, tx, hparams)
 
     def update(key, st: SACState, batch: OffPolicyBatch, lr_scale=1.0):
-        # The three losses touch disjoint parameters (stop-gradients inside), so one grad
-        # of their sum gives each its own gradient, all from the same pre-update params.
-        grads, aux = jax.grad(losses, argnums=(0, 1, 2), has_aux=True)(
-            st.actor, st.critic, st.log_alpha, st, key, batch
-        )
-        hp = st.hparams
-        actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-        critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1],
-                                    hp.lr_critic * lr_scale)  # fmt: skip
-        log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[2],
-                                       hp.lr_alpha * lr_scale)  # fmt: skip
-        st = st._replace(
-            actor=actor, critic=critic, log_alpha=log_alpha,
-            target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-            target_critic=C.soft_update(st.target_critic, critic, hp.tau),
-            opt_actor=opt_a, opt_critic=opt_q, opt_alpha=opt_t,
-        )  # fmt: skip
-        return st, aux
+        loss_fn = lambda p: losses(cfg, p, st, key, batch)
+        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
+        return apply_grads(tx, st, grads, lr_scale), aux
 
-    return Agent(init=init, act=C.make_act(act_fn), update=update)
+    return Agent(init=init, act=C.make_act(cfg.activation), update=update)

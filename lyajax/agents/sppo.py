@@ -40,17 +40,10 @@ from lyajax.types import Agent
 FAMILY = "on_policy"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars of SPPO (PPO's plus the multiplier ones)."""
-
-    learning_rate: jax.Array
-    clip_eps: jax.Array
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    ent_coef: jax.Array
-    vf_coef: jax.Array
-    lagrange_lr: jax.Array
-    safety_threshold: jax.Array
+# PPO's fields (read by ppo.make_family) plus the multiplier ones.
+_FIELDS = (*ppo.Hparams._fields, "lagrange_lr", "safety_threshold")
+Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
+Hparams.__doc__ = """Sweepable float32 scalars of SPPO (PPO's plus the multiplier ones)."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -58,6 +51,7 @@ class Config(ppo.Config):
     """SPPO settings: PPO's plus the Lagrangian ones."""
 
     ALGO: ClassVar[str] = "sppo"
+    HPARAMS: ClassVar[type] = Hparams
 
     lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
     lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
@@ -70,9 +64,6 @@ class Config(ppo.Config):
         check_range(owner, "lagrange_init", self.lagrange_init, 0.0)
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
         check_range(owner, "safety_threshold", self.safety_threshold, 0.0)
-
-    def hparams(self) -> Hparams:
-        return Hparams(*(jnp.float32(getattr(self, f)) for f in Hparams._fields))
 
 
 def default_config(env_name: str) -> Config:

@@ -42,7 +42,7 @@ from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses.returns import td_target
 from lyajax.train import metrics as M
-from lyajax.train.config import check_range
+from lyajax.train.config import check_choice, check_range
 from lyajax.types import Agent, OffPolicyBatch
 
 FAMILY = "off_policy"
@@ -127,13 +127,7 @@ class Config:
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        vals = (
-            self.lr_actor, self.lr_critic, self.lr_safety, self.lr_lagrange, self.lr_alpha,
-            self.gamma, self.safety_gamma, self.tau, self.threshold,
-            LS._entropy(self, "SSACConfig", action_size), self.alpha_init, self.lagrange_init,
-            self.lagrange_min, self.lagrange_max,
-        )  # fmt: skip
-        return Hparams(*(jnp.asarray(v, jnp.float32) for v in vals))
+        return C.float32_hparams(Hparams, self, "SSACConfig", action_size)
 
 
 def default_config(env_name: str, *, source: str = "thesis") -> Config:
@@ -141,8 +135,7 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
 
     ``source="code"``: the GLC code (relu, threshold 0.5, H_t = -dim(A); notes §1.5).
     """
-    if source not in ("thesis", "code"):
-        raise ValueError(f"ssac.default_config.source = {source!r}; allowed: thesis, code")
+    check_choice("ssac.default_config", "source", source, ("thesis", "code"))
     row = next((v for k, v in LS.TABLE_5_2.items() if k in env_name), None)
     if source == "code":
         return Config(activation="relu", threshold=0.5, target_entropy=None)
@@ -172,10 +165,9 @@ def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch)
     _, _, qc, log_alpha, log_lag = params
     hp, tr, act_fn = st.hparams, batch.main, cfg.activation
     qc_batch = C.batched(C.lyapunov_apply, act_fn, "linear")
-    sample = jax.vmap(C.actor_sample, in_axes=(0, None, 0, None))
     k_targ, k_pi = jax.random.split(key)
-    a_next, logp_next = sample(jax.random.split(k_targ, tr.obs.shape[0]), st.target_actor,
-                               tr.next_obs, act_fn)  # fmt: skip
+    targ_keys = jax.random.split(k_targ, tr.obs.shape[0])
+    a_next, logp_next = C.actor_sample_batch(targ_keys, st.target_actor, tr.next_obs, act_fn)
     q_loss, sac_loss, a_pi, logp, alpha = LS.reward_sac_terms(
         cfg, params, st, k_pi, tr, a_next, logp_next
     )
