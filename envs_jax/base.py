@@ -61,7 +61,12 @@ class Discrete(NamedTuple):
 
 @runtime_checkable
 class Env(Protocol):
-    """The environment protocol (see DESIGN.md §4)."""
+    """The environment protocol (see DESIGN.md §4).
+
+    Optional attribute: ``costly_reset`` (default False) -- True where ``reset`` is expensive
+    (a physics forward pass: the MJX tasks, brax envs); training loops may then draw reset
+    states once per iteration instead of on every step (``lyajax.rollout.reset_per_step``).
+    """
 
     name: str
     obs_size: int

@@ -22,6 +22,8 @@ from envs_jax.wrappers import TimeLimit
 class FromBrax:
     """Wrap a brax ``Env`` (``reset(rng)``, ``step(state, action)``) in our protocol."""
 
+    costly_reset = True  # reset = a physics forward pass (lyajax.rollout.reset_per_step)
+
     def __init__(self, brax_env: Any, name: str = "brax", max_steps: int = 1000):
         self.env = brax_env
         self.name = f"brax:{name}"

@@ -14,7 +14,9 @@ import jax.numpy as jnp
 from lyajax.types import Transition
 
 
-def env_step(env: Any, params: Any, key: jax.Array, state: Any, action: jax.Array):
+def env_step(
+    env: Any, params: Any, key: jax.Array, state: Any, action: jax.Array, fresh: Any = None
+):
     """Step one env, record the transition, and auto-reset at episode ends.
 
     Args:
@@ -23,6 +25,9 @@ def env_step(env: Any, params: Any, key: jax.Array, state: Any, action: jax.Arra
         key: PRNG key.
         state: the env state (as returned by ``reset``/``env_step``).
         action: ``[act]`` normalised action.
+        fresh: a reset state to restart from at an episode end; ``None`` (default) calls
+            ``env.reset`` with a fresh key on every step (exact, but for a physics engine
+            the reset is an ``mjx.forward`` per step -- see :func:`reset_per_step`).
 
     Returns:
         ``(state_for_next_step, transition, stepped)`` where ``transition.next_obs``
@@ -32,7 +37,8 @@ def env_step(env: Any, params: Any, key: jax.Array, state: Any, action: jax.Arra
     k_step, k_reset = jax.random.split(key)
     nxt = env.step(k_step, state, action, params)
     done = jnp.logical_or(nxt.terminated, nxt.truncated)
-    fresh = env.reset(k_reset, params)
+    if fresh is None:
+        fresh = env.reset(k_reset, params)
     carried = jax.tree.map(lambda r, n: jnp.where(done, r, n), fresh, nxt)
     tr = Transition(
         obs=state.obs,
@@ -45,6 +51,21 @@ def env_step(env: Any, params: Any, key: jax.Array, state: Any, action: jax.Arra
         truncated=nxt.truncated.astype(jnp.float32),
     )
     return carried, tr, nxt
+
+
+def reset_per_step(env: Any, mode: str = "auto") -> bool:
+    """Whether a training loop should call ``env.reset`` on every step.
+
+    ``mode``: ``"per_step"`` (always), ``"per_iteration"`` (never: the loop draws one reset
+    state per env per iteration and episodes ending in that iteration restart from it) or
+    ``"auto"``: per step unless the env declares ``costly_reset = True`` (the MJX tasks and
+    brax envs, whose reset runs the physics' forward pass).
+    """
+    if mode not in ("auto", "per_step", "per_iteration"):
+        raise ValueError(f"reset mode must be auto, per_step or per_iteration; got {mode!r}")
+    if mode == "auto":
+        return not bool(getattr(env, "costly_reset", False))
+    return mode == "per_step"
 
 
 class EvalStats(NamedTuple):

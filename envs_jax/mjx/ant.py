@@ -89,6 +89,8 @@ class Ant:
             observation of the original code instead of gymnasium v5's 105-D.
     """
 
+    costly_reset = True  # reset = a physics forward pass (lyajax.rollout.reset_per_step)
+
     frame_skip = 5
     max_steps = 200
 

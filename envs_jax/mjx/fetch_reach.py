@@ -148,6 +148,8 @@ class FetchReach:
         solver: ``"xml"`` (the XML's solver = CPU MuJoCo) or ``"fast"``.
     """
 
+    costly_reset = True  # reset = a physics forward pass (lyajax.rollout.reset_per_step)
+
     max_steps = 50
     action_size = 4
     obs_size = 16

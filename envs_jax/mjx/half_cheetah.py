@@ -80,6 +80,8 @@ class HalfCheetah:
         solver: ``"xml"`` (CPU-MuJoCo settings) or ``"fast"`` (see module docstring).
     """
 
+    costly_reset = True  # reset = a physics forward pass (lyajax.rollout.reset_per_step)
+
     frame_skip = 5
     max_steps = 200
 

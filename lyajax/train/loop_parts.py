@@ -58,10 +58,7 @@ def init_agent_and_envs(spec: LoopSpec, key: jax.Array, hp: Any, num_envs: int):
     """
     k_agent, k_env, k_loop = jax.random.split(key, 3)
     agent_state = spec.agent.init(k_agent, spec.hparams if hp is None else hp)
-    env_state = jax.vmap(spec.env.reset, in_axes=(0, None))(
-        jax.random.split(k_env, num_envs), spec.env_params
-    )
-    return agent_state, env_state, k_loop
+    return agent_state, reset_envs(spec, k_env, num_envs), k_loop
 
 
 def act_envs(spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array):
@@ -77,19 +74,30 @@ def act_envs(spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array):
     return jax.vmap(spec.agent.act, in_axes=(0, None, 0))(keys, agent_state, obs)
 
 
-def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array):
+def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array, fresh=None):
     """:func:`lyajax.rollout.env_step` (auto-reset) for every training env.
 
     Args:
         env_state: ``[N]`` batched env states.
         actions: ``[N, act]`` normalised actions.
+        fresh: ``[N]`` reset states to restart ended episodes from, or ``None`` (a new
+            ``env.reset`` per step).
 
     Returns:
         ``(env_state [N], transitions [N], stepped [N])`` as ``env_step`` returns them.
     """
     keys = jax.random.split(key, actions.shape[0])
-    step = lambda k, s, a: rollout.env_step(spec.env, spec.env_params, k, s, a)
-    return jax.vmap(step)(keys, env_state, actions)
+    if fresh is None:
+        step = lambda k, s, a: rollout.env_step(spec.env, spec.env_params, k, s, a)
+        return jax.vmap(step)(keys, env_state, actions)
+    step = lambda k, s, a, f: rollout.env_step(spec.env, spec.env_params, k, s, a, f)
+    return jax.vmap(step)(keys, env_state, actions, fresh)
+
+
+def reset_envs(spec: LoopSpec, key: jax.Array, num_envs: int):
+    """``[num_envs]`` fresh reset states (one key each)."""
+    keys = jax.random.split(key, num_envs)
+    return jax.vmap(spec.env.reset, in_axes=(0, None))(keys, spec.env_params)
 
 
 def evaluate_agent(

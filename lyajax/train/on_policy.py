@@ -41,6 +41,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import rollout as rollout_lib
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
 from lyajax.train.config import check_positive_int
@@ -63,12 +64,22 @@ class OnPolicyConfig:
     eval_episodes: int = 10  # deterministic evaluation episodes (on separate env states)
     eval_max_steps: int = 0  # evaluation horizon; 0 = the env's max_steps
     lr_decay: bool = True  # linear learning-rate decay to 0 over the run (baselines PPO2)
+    # auto-reset: "per_step" (env.reset on every step, exact), "per_iteration" (one reset
+    # state per env per iteration, drawn before the unroll; an episode that ends restarts
+    # from it -- twice in one unroll means the same start twice), or "auto" = per_iteration
+    # for envs with ``costly_reset`` (MJX, brax: a reset is a physics forward pass, +~20 %
+    # per step), per_step otherwise (lyajax.rollout.reset_per_step).
+    reset_mode: str = "auto"
 
     def __post_init__(self):
         owner = "OnPolicyConfig"
         for name in ("num_envs", "unroll_length", "total_steps", "eval_every", "eval_episodes"):
             check_positive_int(owner, name, getattr(self, name))
         check_positive_int(owner, "eval_max_steps", self.eval_max_steps, minimum=0)
+        if self.reset_mode not in ("auto", "per_step", "per_iteration"):
+            raise ValueError(
+                f"{owner}.reset_mode = {self.reset_mode!r}; allowed: auto, per_step, per_iteration"
+            )
         if self.total_steps < self.steps_per_iteration * self.iterations_per_eval:
             raise ValueError(
                 f"{owner}.total_steps = {self.total_steps} is smaller than one evaluation chunk "
@@ -122,7 +133,7 @@ def _init(spec: LoopSpec, key, hp=None) -> OnPolicyCarry:
     return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, jnp.zeros((), jnp.int32))
 
 
-def _collect_step(spec: LoopSpec, agent_state, c, key):
+def _collect_step(spec: LoopSpec, agent_state, fresh, c, key):
     """One step in every env; adds the episodes that end to the ``[3]`` ended sums.
 
     Args:
@@ -135,7 +146,7 @@ def _collect_step(spec: LoopSpec, agent_state, c, key):
     env_state, ep_ret, ep_safe, ended = c
     k_act, k_env = jax.random.split(key)
     actions, extras = loop_parts.act_envs(spec, k_act, agent_state, env_state.obs)
-    env_state, tr, _ = loop_parts.step_envs(spec, k_env, env_state, actions)
+    env_state, tr, _ = loop_parts.step_envs(spec, k_env, env_state, actions, fresh)
     done = jnp.maximum(tr.terminated, tr.truncated)
     ep_ret, ep_safe = ep_ret + tr.reward, ep_safe + tr.safety_cost
     ended = ended + jnp.stack([jnp.sum(done * ep_ret), jnp.sum(done * ep_safe), jnp.sum(done)])
@@ -144,14 +155,22 @@ def _collect_step(spec: LoopSpec, agent_state, c, key):
 
 
 def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
-    """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``)."""
+    """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``).
+
+    With per-iteration resets (``OnPolicyConfig.reset_mode``) one ``[N]`` batch of reset
+    states is drawn before the unroll and serves every episode end in it.
+    """
     init_c = (
         carry.env_state,
         carry.episode_return,
         carry.episode_safety_cost,
         jnp.zeros((3,), jnp.float32),
     )
-    step = functools.partial(_collect_step, spec, carry.agent_state)
+    fresh = None
+    if not rollout_lib.reset_per_step(spec.env, spec.config.reset_mode):
+        key, k_reset = jax.random.split(key)
+        fresh = loop_parts.reset_envs(spec, k_reset, spec.config.num_envs)
+    step = functools.partial(_collect_step, spec, carry.agent_state, fresh)
     keys = jax.random.split(key, spec.config.unroll_length)
     (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(step, init_c, keys)
     count = ended[2]

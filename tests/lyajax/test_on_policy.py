@@ -179,3 +179,29 @@ def test_bad_loop_settings_rejected_before_compiling():
     with pytest.raises(ValueError, match=r"num_minibatches = 5 does not divide.*T\*N = 64"):
         make_train(ENV, ENV.default_params(), agent, LOOP)
     assert time.perf_counter() - t0 < 10.0  # an abstract trace, nothing compiled
+
+
+def test_per_iteration_resets_restart_from_the_iterations_reset_states():
+    """reset_mode="per_iteration": every episode that ends in an iteration restarts from one of
+    the iteration's N reset states (env i from state i), so the next obs after an end is one of
+    at most N values per iteration; per_step draws a new start at every end."""
+
+    def update(key, state, rollout, lr_scale):
+        tr = rollout.transitions
+        return state, {"obs": tr.obs[..., 0], "done": jnp.maximum(tr.terminated, tr.truncated)}
+
+    act = lambda key, state, obs, deterministic=False: (jnp.ones((1,)), {})
+    agent = Agent(init=lambda key, hp=None: jnp.zeros(()), act=act, update=update)
+    starts = {}
+    for mode in ("per_iteration", "per_step"):
+        loop = OnPolicyConfig(
+            num_envs=2, unroll_length=30, total_steps=60, eval_every=60, reset_mode=mode
+        )
+        _, m = jax.jit(make_train(ENV, ENV.default_params(), agent, loop).train)(jax.random.key(0))
+        obs, done = np.asarray(m["obs"][0]), np.asarray(m["done"][0])  # [T, N]
+        starts[mode] = [{float(obs[t + 1, i]) for t in range(29) if done[t, i]} for i in range(2)]
+    # with DriftEnv's 10-step horizon each env ends 2-3 times in 30 steps
+    assert all(len(s) == 1 for s in starts["per_iteration"])
+    assert all(len(s) >= 2 for s in starts["per_step"])
+    with pytest.raises(ValueError, match="reset_mode"):
+        OnPolicyConfig(reset_mode="never")

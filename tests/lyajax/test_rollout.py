@@ -3,10 +3,11 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from envs_jax.base import make_state
 from envs_jax.wrappers import TimeLimit
-from lyajax.rollout import env_step, evaluate
+from lyajax.rollout import env_step, evaluate, reset_per_step
 
 
 class Counter:
@@ -78,3 +79,27 @@ def test_evaluate_truncates_at_time_limit():
     out = evaluate(env, (), lambda key, obs: jnp.zeros(1), jax.random.key(0), 2, max_steps=10)
     np.testing.assert_allclose(out["eval/length"], 4.0)
     np.testing.assert_allclose(out["eval/violation_rate"], 0.0)
+
+
+def test_env_step_restarts_from_a_given_fresh_state():
+    """With ``fresh`` the episode end restarts from that state, not from env.reset."""
+    env = TimeLimit(Counter(), 5)
+    st = env.reset(jax.random.key(0), ())
+    fresh = env.reset(jax.random.key(1), ())._replace(obs=jnp.full(1, -7.0), sim=jnp.full(1, -7.0))
+    for i in range(3):  # 0 -> 1 -> 2 -> 3 terminal
+        st, tr, _ = env_step(env, (), jax.random.key(i), st, jnp.ones(1), fresh)
+    assert float(tr.next_obs[0]) == 3.0 and float(tr.terminated) == 1.0
+    assert float(st.obs[0]) == -7.0  # restarted from ``fresh``
+    st, tr, _ = env_step(env, (), jax.random.key(9), st, jnp.ones(1), fresh)
+    assert float(tr.obs[0]) == -7.0 and float(tr.next_obs[0]) == -6.0
+
+
+def test_reset_per_step_modes():
+    class Costly(Counter):
+        costly_reset = True
+
+    assert reset_per_step(Counter()) and not reset_per_step(Costly())
+    assert not reset_per_step(TimeLimit(Costly(), 5))  # wrappers forward the attribute
+    assert reset_per_step(Costly(), "per_step") and not reset_per_step(Counter(), "per_iteration")
+    with pytest.raises(ValueError, match="reset mode"):
+        reset_per_step(Counter(), "sometimes")
