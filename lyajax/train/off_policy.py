@@ -51,7 +51,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from lyajax import buffers
+from lyajax import buffers, rollout
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
 from lyajax.train.config import check_positive_int, check_range
@@ -82,6 +82,10 @@ class OffPolicyConfig:
         horizon: N of the N-step cost sums handed to the agent; 0 = none (LAC ``horizon``
             Lyapunov needs it equal to its own N).
         lr_decay: linear learning-rate decay to 0 over the budget (notes §1.0).
+        reset_mode: auto-reset as in ``OnPolicyConfig.reset_mode``: ``"per_step"`` (a new
+            ``env.reset`` at every step), ``"per_iteration"`` (one reset state per env per
+            iteration of k steps) or ``"auto"`` (per_iteration for envs with
+            ``costly_reset``, i.e. MJX and brax; ``lyajax.rollout.reset_per_step``).
     """
 
     num_envs: int = 1
@@ -98,6 +102,7 @@ class OffPolicyConfig:
     edge_min_size: int = 256
     horizon: int = 0
     lr_decay: bool = True
+    reset_mode: str = "auto"
 
     def __post_init__(self):
         for f in ("num_envs", "total_steps", "steps_per_iter", "grad_steps_per_iter"):
@@ -107,6 +112,10 @@ class OffPolicyConfig:
         for f in ("warmup_steps", "edge_buffer_size", "edge_min_size", "horizon"):
             check_positive_int(_OWNER, f, getattr(self, f), minimum=0)
         check_positive_int(_OWNER, "buffer_size", self.buffer_size, minimum=self.num_envs)
+        if self.reset_mode not in ("auto", "per_step", "per_iteration"):
+            raise ValueError(
+                f"{_OWNER}.reset_mode = {self.reset_mode!r}; allowed: auto, per_step, per_iteration"
+            )
         if self.steps_per_iter % self.num_envs:
             raise ValueError(
                 f"{_OWNER}.steps_per_iter = {self.steps_per_iter} must be a multiple of "
@@ -207,8 +216,10 @@ def _init(spec: LoopSpec, example: Transition, key, hp=None) -> OffPolicyCarry:
     )
 
 
-def _collect_step(spec: LoopSpec, carry: OffPolicyCarry, key):
+def _collect_step(spec: LoopSpec, fresh, carry: OffPolicyCarry, key):
     """One step in every env (uniform random actions during warm-up); store it in D and D_c.
+
+    ``fresh``: ``[N]`` reset states for the episodes that end, or ``None`` (reset per step).
 
     Returns:
         ``(carry, (reward, cost, safety_cost))``, the step's ``[]`` means over envs.
@@ -218,7 +229,7 @@ def _collect_step(spec: LoopSpec, carry: OffPolicyCarry, key):
     acts, _ = loop_parts.act_envs(spec, k_act, carry.agent, carry.env.obs)
     rand = jax.random.uniform(k_rand, acts.shape, jnp.float32, -1.0, 1.0)
     acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
-    env_state, tr, _ = loop_parts.step_envs(spec, k_env, carry.env, acts)
+    env_state, tr, _ = loop_parts.step_envs(spec, k_env, carry.env, acts, fresh)
     buf = buffers.replay_add(carry.buffer, tr)
     edge = carry.edge
     if edge is not None:
@@ -275,7 +286,11 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     key, k_col, k_upd = jax.random.split(carry.key, 3)
     steps_before = carry.env_steps.astype(jnp.float32)
     carry = carry._replace(key=key)
-    collect = functools.partial(_collect_step, spec)
+    fresh = None
+    if not rollout.reset_per_step(spec.env, cfg.reset_mode):
+        k_col, k_reset = jax.random.split(k_col)
+        fresh = loop_parts.reset_envs(spec, k_reset, cfg.num_envs)
+    collect = functools.partial(_collect_step, spec, fresh)
     carry, step_stats = jax.lax.scan(
         collect, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
     )

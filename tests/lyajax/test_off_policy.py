@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -163,6 +165,28 @@ def test_sac_runs_in_the_same_loop():
     assert np.isfinite(np.asarray(m[M.CRITIC_LOSS])).all()
 
 
+def test_per_iteration_resets_for_costly_envs():
+    """An env with ``costly_reset`` trains with one reset state per env per iteration (auto);
+    ConstCostEnv's reset is deterministic, so the stored truncation flags (every 7th step of
+    each env, i.e. episodes restart at t = 0) are the same per step or per iteration."""
+
+    class Costly(ConstCostEnv):
+        costly_reset = True
+
+    cfg = OffPolicyConfig(
+        num_envs=2, total_steps=120, steps_per_iter=40, grad_steps_per_iter=1, batch_size=8,
+        buffer_size=120, warmup_steps=40, eval_every=120, eval_episodes=1,
+    )  # fmt: skip
+    flags = {}
+    for env, mode in ((Costly(max_steps=7), "auto"), (ConstCostEnv(max_steps=7), "per_step")):
+        trainer = make_train(env, (), sac.make(2, 1, TINY_SAC), replace(cfg, reset_mode=mode))
+        carry, m = jax.jit(trainer.train)(jax.random.key(0))
+        assert np.isfinite(np.asarray(m[M.CRITIC_LOSS])).all()
+        flags[mode] = np.asarray(carry.buffer.data.truncated)  # [rows, envs]
+    np.testing.assert_array_equal(flags["auto"], flags["per_step"])
+    assert flags["auto"].sum() == 2 * (60 // 7)  # 60 steps per env: 8 episode ends each
+
+
 @pytest.mark.parametrize(
     "kw, match",
     [
@@ -173,6 +197,7 @@ def test_sac_runs_in_the_same_loop():
         (dict(warmup_steps=-1), r"warmup_steps = -1"),
         (dict(edge_buffer_size=100, edge_batch_size=200), r"edge_batch_size = 200"),
         (dict(horizon=10, buffer_size=8, batch_size=4, total_steps=4096), r"horizon = 10"),
+        (dict(reset_mode="never"), r"reset_mode = 'never'"),
     ],
 )
 def test_bad_config_rejected(kw, match):
