@@ -62,6 +62,7 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
         total_steps=args.steps,
         eval_every=args.steps,
         eval_episodes=args.eval_episodes,
+        eval_max_steps=args.eval_max_steps,
     )
     trainer = make_train(env, env_params, agent, loop)
     keys = jax.random.split(jax.random.key(0), seeds)
@@ -117,12 +118,11 @@ def bench_brax(name: str, args) -> dict:
         value_hidden_layer_sizes=(64, 64),
         activation=jnp.tanh,
     )
-    times, sps = [time.perf_counter()], []
+    times, logs = [time.perf_counter()], []
 
     def progress(step, metrics):
         times.append(time.perf_counter())
-        if "training/sps" in metrics:
-            sps.append(float(metrics["training/sps"]))
+        logs.append({k: float(v) for k, v in metrics.items() if k.startswith("training/")})
 
     t0 = time.perf_counter()
     ppo_train.train(
@@ -142,21 +142,29 @@ def bench_brax(name: str, args) -> dict:
         clipping_epsilon=0.2,
         normalize_observations=True,
         reward_scaling=1.0,
-        num_evals=3,  # the 1st training epoch includes compile; the 2nd's sps is steady state
+        num_evals=args.brax_evals,  # epochs = evals - 1; the first ones include compiles
         num_eval_envs=args.eval_episodes,
         seed=0,
         network_factory=net,
         progress_fn=progress,
     )
     wall = time.perf_counter() - t0
+    epochs = [m for m in logs if "training/sps" in m]
+    # training/walltime is cumulative over epochs; the first epoch(s) include the compile of
+    # the training step, later ones do the same work compiled: first - fastest estimates it.
+    walls = [m["training/walltime"] for m in epochs]
+    epoch_s = [b - a for a, b in zip([0.0, *walls[:-1]], walls)]
+    sps = [m["training/sps"] for m in epochs]
     return {
         "peer": "brax",
+        "epoch_s": epoch_s,
+        "train_step_compile_estimate_s": epoch_s[0] - min(epoch_s) if len(epoch_s) > 1 else None,
         "algo": "ppo",
         "seeds": 1,
         "shim_installed": shim,
         "wall_s": wall,
         "time_to_first_eval_s": times[1] - times[0] if len(times) > 1 else None,
-        "env_steps_per_s": sps[-1] if sps else None,
+        "env_steps_per_s": max(sps) if sps else None,  # the fastest (compiled) epoch
         "env_steps_per_s_wall": args.steps / wall,
         "config": _config(args),
     }
@@ -164,6 +172,7 @@ def bench_brax(name: str, args) -> dict:
 
 def _config(args) -> dict:
     keys = ("env", "num_envs", "unroll", "batch_size", "minibatches", "epochs", "steps")
+    keys += ("eval_episodes", "eval_max_steps")
     return {**{k: getattr(args, k) for k in keys}, "lyajax_unroll_length": our_unroll(args)}
 
 
@@ -181,6 +190,13 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=2_000_000)
     p.add_argument("--eval-episodes", type=int, default=16)
     p.add_argument(
+        "--eval-max-steps",
+        type=int,
+        default=100,
+        help="horizon of our one evaluation, which the timed call includes (brax's sps "
+        "excludes its evaluations); short so that it does not weigh on the rate",
+    )
+    p.add_argument(
         "--peer",
         choices=("auto", "only", "skip"),
         default="auto",
@@ -191,6 +207,13 @@ def main(argv=None) -> None:
         action="store_true",
         help="merge with the rows already in --out (one process per config on the GPU, so a "
         "hung or killed config loses nothing else)",
+    )
+    p.add_argument(
+        "--brax-evals",
+        type=int,
+        default=5,
+        help="brax's num_evals: num_evals - 1 training epochs; brax's rate is the fastest "
+        "epoch's training/sps (on CPU, with the compat shim, epochs 1 and 2 both compiled)",
     )
     p.add_argument("--tiny", action="store_true", help="CPU smoke size on point-circle")
     args = p.parse_args(argv)
