@@ -53,6 +53,10 @@ def env_step(
     return carried, tr, nxt
 
 
+#: Auto-reset modes of the training loops (``reset_mode`` of both trainer configs).
+RESET_MODES = ("auto", "per_step", "per_iteration")
+
+
 def reset_per_step(env: Any, mode: str = "auto") -> bool:
     """Whether a training loop should call ``env.reset`` on every step.
 
@@ -61,8 +65,8 @@ def reset_per_step(env: Any, mode: str = "auto") -> bool:
     ``"auto"``: per step unless the env declares ``costly_reset = True`` (the MJX tasks and
     brax envs, whose reset runs the physics' forward pass).
     """
-    if mode not in ("auto", "per_step", "per_iteration"):
-        raise ValueError(f"reset mode must be auto, per_step or per_iteration; got {mode!r}")
+    if mode not in RESET_MODES:
+        raise ValueError(f"reset mode must be one of {', '.join(RESET_MODES)}; got {mode!r}")
     if mode == "auto":
         return not bool(getattr(env, "costly_reset", False))
     return mode == "per_step"

@@ -87,11 +87,8 @@ def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array
         ``(env_state [N], transitions [N], stepped [N])`` as ``env_step`` returns them.
     """
     keys = jax.random.split(key, actions.shape[0])
-    if fresh is None:
-        step = lambda k, s, a: rollout.env_step(spec.env, spec.env_params, k, s, a)
-        return jax.vmap(step)(keys, env_state, actions)
     step = lambda k, s, a, f: rollout.env_step(spec.env, spec.env_params, k, s, a, f)
-    return jax.vmap(step)(keys, env_state, actions, fresh)
+    return jax.vmap(step)(keys, env_state, actions, fresh)  # None is an empty pytree
 
 
 def reset_envs(spec: LoopSpec, key: jax.Array, num_envs: int):

@@ -54,7 +54,7 @@ import jax.numpy as jnp
 from lyajax import buffers, rollout
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
-from lyajax.train.config import check_positive_int, check_range
+from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, OffPolicyBatch, Trainer, Transition
 
@@ -112,10 +112,7 @@ class OffPolicyConfig:
         for f in ("warmup_steps", "edge_buffer_size", "edge_min_size", "horizon"):
             check_positive_int(_OWNER, f, getattr(self, f), minimum=0)
         check_positive_int(_OWNER, "buffer_size", self.buffer_size, minimum=self.num_envs)
-        if self.reset_mode not in ("auto", "per_step", "per_iteration"):
-            raise ValueError(
-                f"{_OWNER}.reset_mode = {self.reset_mode!r}; allowed: auto, per_step, per_iteration"
-            )
+        check_choice(_OWNER, "reset_mode", self.reset_mode, rollout.RESET_MODES)
         if self.steps_per_iter % self.num_envs:
             raise ValueError(
                 f"{_OWNER}.steps_per_iter = {self.steps_per_iter} must be a multiple of "

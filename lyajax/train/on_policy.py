@@ -44,7 +44,7 @@ import jax.numpy as jnp
 from lyajax import rollout as rollout_lib
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
-from lyajax.train.config import check_positive_int
+from lyajax.train.config import check_choice, check_positive_int
 from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, Rollout, Trainer
 
@@ -76,10 +76,7 @@ class OnPolicyConfig:
         for name in ("num_envs", "unroll_length", "total_steps", "eval_every", "eval_episodes"):
             check_positive_int(owner, name, getattr(self, name))
         check_positive_int(owner, "eval_max_steps", self.eval_max_steps, minimum=0)
-        if self.reset_mode not in ("auto", "per_step", "per_iteration"):
-            raise ValueError(
-                f"{owner}.reset_mode = {self.reset_mode!r}; allowed: auto, per_step, per_iteration"
-            )
+        check_choice(owner, "reset_mode", self.reset_mode, rollout_lib.RESET_MODES)
         if self.total_steps < self.steps_per_iteration * self.iterations_per_eval:
             raise ValueError(
                 f"{owner}.total_steps = {self.total_steps} is smaller than one evaluation chunk "
