@@ -15,35 +15,17 @@ MJX names would exceed the suite's time budget.
 
 from __future__ import annotations
 
-import os
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from env_params import env_params
 
 import envs_jax
 from envs_jax.base import Box, Discrete
 
 NUM_ENVS = 1024
 TRUNCATE_AT = 4  # max_steps override used for the truncation check
-MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
-MJX_IN_CI = ("halfcheetah-safe-fast",)
-FULL_MJX = os.environ.get("LYAJAX_MJX_CONTRACT") == "1"
-
-
-def compiled_params():
-    """All names; MJX ones marked slow, and skipped outside ``MJX_IN_CI`` unless opted in."""
-    out = []
-    for n in envs_jax.names():
-        marks = []
-        if n.startswith(MJX_PREFIXES):
-            marks.append(pytest.mark.slow)
-            if n not in MJX_IN_CI and not FULL_MJX:
-                reason = "MJX compile > 30 s on CPU; set LYAJAX_MJX_CONTRACT=1 to run"
-                marks.append(pytest.mark.skip(reason=reason))
-        out.append(pytest.param(n, marks=marks))
-    return out
 
 
 def sample_action(env, key):
@@ -101,7 +83,7 @@ def harness(name):
     return _HARNESSES[name]
 
 
-@pytest.fixture(scope="module", params=compiled_params())
+@pytest.fixture(scope="module", params=env_params())
 def h(request):
     """A harness whose tests compile programs."""
     return harness(request.param)

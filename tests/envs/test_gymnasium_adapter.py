@@ -6,36 +6,20 @@ runs by default (an MJX compile takes > 30 s on the CI-class CPU), the others wi
 ``LYAJAX_MJX_CONTRACT=1``.
 """
 
-import os
 import warnings
 
 import gymnasium
 import numpy as np
 import pytest
+from env_params import env_params
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import envs_jax
 from envs_jax.gymnasium import GymnasiumEnv, GymnasiumVectorEnv
 
-MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
-MJX_IN_CI = ("halfcheetah-safe-fast",)
 
-
-def all_names():
-    out = []
-    for n in envs_jax.names():
-        marks = []
-        if n.startswith(MJX_PREFIXES):
-            marks.append(pytest.mark.slow)
-            if n not in MJX_IN_CI and os.environ.get("LYAJAX_MJX_CONTRACT") != "1":
-                reason = "MJX compile > 30 s on CPU; set LYAJAX_MJX_CONTRACT=1 to run"
-                marks.append(pytest.mark.skip(reason=reason))
-        out.append(pytest.param(n, marks=marks))
-    return out
-
-
-@pytest.mark.parametrize("name", all_names())
+@pytest.mark.parametrize("name", env_params())
 def test_check_env_passes(name):
     env = envs_jax.make_gymnasium(name)
     assert isinstance(env, gymnasium.Env)
