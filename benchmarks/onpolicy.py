@@ -29,6 +29,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import json
+import os
 import time
 
 import jax
@@ -205,8 +207,8 @@ def main(argv=None) -> None:
     p.add_argument(
         "--append",
         action="store_true",
-        help="merge with the rows already in --out (one process per config on the GPU, so a "
-        "hung or killed config loses nothing else)",
+        help="merge with the rows already in --out (ours and brax's peer run in separate "
+        "processes on the GPU, so a killed one loses nothing else)",
     )
     p.add_argument(
         "--brax-evals",
@@ -225,7 +227,7 @@ def main(argv=None) -> None:
     if args.peer != "only":
         env, env_params = make_env(args.env)
         for algo in args.algos.split(","):
-            for seeds in (int(s) for s in args.seeds.split(",")):
+            for seeds in common.parse_int_list(args.seeds, "--seeds"):
                 rows.append(bench_ours(algo, env, env_params, args, seeds))
                 print(rows[-1], flush=True)
                 _write(args, rows)
@@ -254,9 +256,6 @@ def _with_ratios(rows: list[dict]) -> list[dict]:
 
 
 def _load_rows(path: str) -> list[dict]:
-    import json
-    import os
-
     if not os.path.exists(path):
         return []
     with open(path) as f:
