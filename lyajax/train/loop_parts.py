@@ -91,6 +91,20 @@ def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array
     return jax.vmap(step)(keys, env_state, actions, fresh)  # None is an empty pytree
 
 
+def iteration_resets(spec: LoopSpec, key: jax.Array):
+    """Reset states for one iteration's auto-resets, per ``spec.config.reset_mode``.
+
+    Returns:
+        ``(key, fresh)``: with per-iteration resets (:func:`lyajax.rollout.reset_per_step`
+        false) ``key`` is split once and ``fresh`` holds ``[num_envs]`` reset states; else
+        ``(key, None)`` unchanged and :func:`step_envs` resets on every step.
+    """
+    if rollout.reset_per_step(spec.env, spec.config.reset_mode):
+        return key, None
+    key, k_reset = jax.random.split(key)
+    return key, reset_envs(spec, k_reset, spec.config.num_envs)
+
+
 def reset_envs(spec: LoopSpec, key: jax.Array, num_envs: int):
     """``[num_envs]`` fresh reset states (one key each)."""
     keys = jax.random.split(key, num_envs)

@@ -283,10 +283,7 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     key, k_col, k_upd = jax.random.split(carry.key, 3)
     steps_before = carry.env_steps.astype(jnp.float32)
     carry = carry._replace(key=key)
-    fresh = None
-    if not rollout.reset_per_step(spec.env, cfg.reset_mode):
-        k_col, k_reset = jax.random.split(k_col)
-        fresh = loop_parts.reset_envs(spec, k_reset, cfg.num_envs)
+    k_col, fresh = loop_parts.iteration_resets(spec, k_col)
     collect = functools.partial(_collect_step, spec, fresh)
     carry, step_stats = jax.lax.scan(
         collect, carry, jax.random.split(k_col, cfg.env_steps_per_iter)

@@ -163,10 +163,7 @@ def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
         carry.episode_safety_cost,
         jnp.zeros((3,), jnp.float32),
     )
-    fresh = None
-    if not rollout_lib.reset_per_step(spec.env, spec.config.reset_mode):
-        key, k_reset = jax.random.split(key)
-        fresh = loop_parts.reset_envs(spec, k_reset, spec.config.num_envs)
+    key, fresh = loop_parts.iteration_resets(spec, key)
     step = functools.partial(_collect_step, spec, carry.agent_state, fresh)
     keys = jax.random.split(key, spec.config.unroll_length)
     (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(step, init_c, keys)
