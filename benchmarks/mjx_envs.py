@@ -4,7 +4,8 @@ For every env name and batch size it times a jitted ``lax.scan`` of ``--steps`` 
 steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 
 * ``raw``: ``--steps * frame_skip`` vmapped ``mjx.step`` calls on the *same* ``mjx.Model``
-  (same solver options), i.e. the physics limit for that model and card, divided by
+  (same solver options), from the same reset states under random controls (held for
+  ``frame_skip`` substeps), i.e. the physics limit for that model and card, divided by
   ``frame_skip`` to give env steps/s; ``ratio`` = ours / raw (issue 5 goal: >= 0.8 at 4096);
 * ``brax_matched``: brax's own MJX ``ant`` / ``halfcheetah`` env at the same batch with OUR
   model's solver options copied onto brax's model (``MATCHED_OPTS``: solver, iterations,
@@ -79,7 +80,7 @@ def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
         return jax.lax.scan(body, states, jax.random.split(key, steps))
 
     first, best = _time(run, states, jax.random.key(1), repeats=repeats)
-    raw = bench_raw(inner.sim, batch, steps, repeats)
+    raw = bench_raw(inner.sim, states.sim, batch, steps, repeats)
     out = {
         "env": name,
         "batch": batch,
@@ -92,28 +93,50 @@ def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
     return out
 
 
-def bench_raw(task, batch: int, steps: int, repeats: int) -> dict:
-    """``steps * frame_skip`` vmapped ``mjx.step`` on the same model, from the reset pose."""
-    from mujoco import mjx
-
-    model = task.model
-    data = task.init_data(task.mj_model.qpos0, jnp.zeros(task.mj_model.nv))
-    batched = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), data)
-    n = steps * task.frame_skip
-
-    @jax.jit
-    def run(d):
-        def body(d, _):
-            return jax.vmap(mjx.step, in_axes=(None, 0))(model, d), None
-
-        return jax.lax.scan(body, d, None, length=n)[0].qpos.sum()
-
-    first, best = _time(run, batched, repeats=repeats)
+def bench_raw(task, data, batch: int, steps: int, repeats: int) -> dict:
+    """Raw ``mjx.step`` rate of our model from our reset states (:func:`raw_step_time`)."""
+    lo, hi = task.ctrl_low, task.ctrl_high
+    first, best = raw_step_time(task.model, data, lo, hi, task.frame_skip, steps, repeats)
     return {
         "raw_compile_s": first - best,
         "raw_env_steps_per_s": batch * steps / best,
         "frame_skip": task.frame_skip,
+        "raw_baseline": RAW_BASELINE,
     }
+
+
+#: How the raw rates are taken (recorded in every row; see :func:`raw_step_time`).
+RAW_BASELINE = "reset_states_random_ctrl"
+
+
+def raw_step_time(model, data, ctrl_low, ctrl_high, frame_skip: int, steps: int, repeats: int):
+    """Time ``steps * frame_skip`` vmapped ``mjx.step`` calls: ``(first, best)`` seconds.
+
+    Starts from ``data`` (the ``[batch]`` ``mjx.Data`` of the env's own reset states) and
+    draws a uniform random control in ``[ctrl_low, ctrl_high]`` per env step, held for
+    ``frame_skip`` substeps, so the physics sees the same kind of states and controls as
+    the env it is the limit of. (Until session 3 the raw runs stepped from the reset pose
+    with zero control -- ours from ``qpos0`` at rest: fine for a 1-iteration solver, but with
+    the CPU-MuJoCo solver's tolerance exit the vmapped solver loop, which runs until its
+    slowest env converges, then did fewer iterations than under the task's random actions.)
+    """
+    from mujoco import mjx
+
+    lo, hi = jnp.asarray(ctrl_low, jnp.float32), jnp.asarray(ctrl_high, jnp.float32)
+    batch = jax.tree.leaves(data)[0].shape[0]
+
+    @jax.jit
+    def run(d, key):
+        def substep(d, _):
+            return jax.vmap(mjx.step, in_axes=(None, 0))(model, d), None
+
+        def body(d, k):
+            d = d.replace(ctrl=jax.random.uniform(k, (batch, lo.shape[0]), jnp.float32, lo, hi))
+            return jax.lax.scan(substep, d, None, length=frame_skip)[0], None
+
+        return jax.lax.scan(body, d, jax.random.split(key, steps))[0].qpos.sum()
+
+    return _time(run, data, jax.random.key(2), repeats=repeats)
 
 
 #: Solver options copied from our model onto brax's for the same-solver comparison.
@@ -180,23 +203,14 @@ def bench_brax(
 
 
 def _brax_raw(env, states, batch: int, steps: int, repeats: int, tag: str) -> dict:
-    """Raw vmapped ``mjx.step`` on brax's (possibly re-solvered) model from its reset states."""
-    from mujoco import mjx
-
-    n = steps * env._n_frames  # noqa: SLF001 - brax keeps frame_skip private
-
-    @jax.jit
-    def run(d):
-        def body(d, _):
-            return jax.vmap(mjx.step, in_axes=(None, 0))(env.sys, d), None
-
-        return jax.lax.scan(body, d, None, length=n)[0].qpos.sum()
-
+    """Raw ``mjx.step`` rate of brax's (possibly re-solvered) model from its reset states."""
+    frame_skip = int(env._n_frames)  # noqa: SLF001 - brax keeps frame_skip private
+    lo, hi = env.sys.mj_model.actuator_ctrlrange.T
     data = states.pipeline_state
-    first, best = _time(run, data, repeats=repeats)
+    _, best = raw_step_time(env.sys, data, lo, hi, frame_skip, steps, repeats)
     return {
         f"{tag}_raw_env_steps_per_s": batch * steps / best,
-        f"{tag}_frame_skip": int(env._n_frames),  # noqa: SLF001
+        f"{tag}_frame_skip": frame_skip,
     }
 
 

@@ -16,7 +16,9 @@ for lyajax), so both step the same physics. Without brax (e.g. on CPU here) the 
 skipped with a message and ours run on an ``envs_jax`` env (``--env point-circle``).
 
 Compile time is measured separately (``jit(...).lower(...).compile()``); steady-state env
-steps/s = seeds x total_steps / wall of the compiled call (one evaluation included). Our
+steps/s = seeds x total_steps / wall of the compiled call (one evaluation included);
+``env_steps_per_s_excl_eval`` subtracts the wall of that evaluation, compiled and timed
+alone (``--time-eval-seeds``), since brax's ``training/sps`` excludes its evaluations. Our
 runs are timed for 1 and for 16 vmapped seeds; brax's trainer has no seed axis (1 seed);
 brax's compile and its own ``training/sps`` come from its progress callbacks.
 
@@ -37,7 +39,7 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks import common
-from lyajax import algos
+from lyajax import algos, rollout
 from lyajax.train.on_policy import OnPolicyConfig, make_train
 
 
@@ -74,11 +76,11 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
     compile_s = time.perf_counter() - t0
     print(f"[onpolicy] {algo} x{seeds}: compiled in {compile_s:.1f} s", flush=True)
     t0 = time.perf_counter()
-    _, metrics = compiled(keys)
+    carry, metrics = compiled(keys)
     common.block(metrics)
     wall = time.perf_counter() - t0
     steps = loop.num_iterations * loop.steps_per_iteration
-    return {
+    row = {
         "peer": "lyajax",
         "algo": algo,
         "seeds": seeds,
@@ -89,6 +91,34 @@ def bench_ours(algo: str, env, env_params, args, seeds: int) -> dict:
         "eval_return_last": float(jnp.mean(metrics["eval/return"][:, -1])),
         "config": _config(args),
     }
+    if seeds in args.time_eval_seeds:
+        row.update(time_eval(env, env_params, agent, loop, carry.agent_state, keys))
+        train_wall = max(wall - row["eval_wall_s"], 1e-9)
+        row["env_steps_per_s_excl_eval"] = seeds * steps / train_wall
+    return row
+
+
+def time_eval(env, env_params, agent, loop: OnPolicyConfig, agent_state, keys) -> dict:
+    """Compile and time the run's evaluation alone (brax's ``training/sps`` excludes its evals).
+
+    The same ``lyajax.rollout.evaluate`` call the trainer makes once per chunk (here with
+    its own reset of ``eval_episodes`` states, which the trainer draws with its iteration
+    resets for costly envs: a slight over-estimate of the evaluation's share).
+    """
+    steps = loop.eval_max_steps or int(env.max_steps)
+
+    def evaluate(state, key):
+        policy = lambda k, obs: agent.act(k, state, obs, deterministic=True)[0]
+        return rollout.evaluate(env, env_params, policy, key, loop.eval_episodes, steps)
+
+    fn = jax.jit(jax.vmap(evaluate))
+    t0 = time.perf_counter()
+    compiled = fn.lower(agent_state, keys).compile()
+    compile_s = time.perf_counter() - t0
+    common.block(compiled(agent_state, keys))  # warm
+    t0 = time.perf_counter()
+    common.block(compiled(agent_state, keys))
+    return {"eval_compile_s": compile_s, "eval_wall_s": time.perf_counter() - t0}
 
 
 def our_unroll(args) -> int:
@@ -217,8 +247,16 @@ def main(argv=None) -> None:
         help="brax's num_evals: num_evals - 1 training epochs; brax's rate is the fastest "
         "epoch's training/sps (on CPU, with the compat shim, epochs 1 and 2 both compiled)",
     )
+    p.add_argument(
+        "--time-eval-seeds",
+        default="1",
+        help="seed counts whose rows also time the evaluation alone (one more compile each) "
+        "and report env_steps_per_s_excl_eval; '' for none",
+    )
     p.add_argument("--tiny", action="store_true", help="CPU smoke size on point-circle")
     args = p.parse_args(argv)
+    te = args.time_eval_seeds
+    args.time_eval_seeds = common.parse_int_list(te, "--time-eval-seeds") if te else []
     if args.tiny:
         args.env, args.num_envs, args.unroll, args.steps = "point-circle", 16, 32, 4096
         args.minibatches, args.seeds, args.eval_episodes = 4, "1,2", 4
@@ -226,8 +264,8 @@ def main(argv=None) -> None:
     rows = _load_rows(args.out) if args.append else []
     if args.peer != "only":
         env, env_params = make_env(args.env)
-        for algo in args.algos.split(","):
-            for seeds in common.parse_int_list(args.seeds, "--seeds"):
+        for seeds in common.parse_int_list(args.seeds, "--seeds"):  # every 1-seed row first
+            for algo in args.algos.split(","):
                 rows.append(bench_ours(algo, env, env_params, args, seeds))
                 print(rows[-1], flush=True)
                 _write(args, rows)
@@ -249,6 +287,8 @@ def _with_ratios(rows: list[dict]) -> list[dict]:
     for r in ours:
         if r["seeds"] == 1 and brax_sps:
             r["ratio_vs_brax"] = r["env_steps_per_s"] / brax_sps
+            if "env_steps_per_s_excl_eval" in r:
+                r["ratio_vs_brax_excl_eval"] = r["env_steps_per_s_excl_eval"] / brax_sps
         one = [o for o in ours if o["algo"] == r["algo"] and o["seeds"] == 1]
         if one and r["seeds"] > 1:
             r["wall_vs_1_seed"] = r["wall_s"] / one[0]["wall_s"]

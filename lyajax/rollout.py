@@ -89,12 +89,16 @@ def evaluate(
     key: jax.Array,
     num_episodes: int,
     max_steps: int,
+    states: Any = None,
 ) -> dict[str, jax.Array]:
     """Run ``num_episodes`` episodes in parallel for ``max_steps`` steps (masked).
 
     Args:
         policy: ``policy(key, obs) -> action`` for ONE obs (e.g. deterministic act).
         max_steps: static scan length; steps after an episode's end are masked out.
+        states: ``[num_episodes]`` start states, or ``None`` to draw them here with
+            ``env.reset`` (the training loops pass states drawn by their own reset call
+            for costly envs, so the program compiles one ``env.reset`` less).
 
     Returns:
         Scalars ``eval/return``, ``eval/cost``, ``eval/safety_cost`` (episode sums,
@@ -103,7 +107,9 @@ def evaluate(
         without that flag, ``safety_cost > 0``).
     """
     k_reset, k_run = jax.random.split(key)
-    states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, num_episodes), params)
+    if states is None:
+        keys = jax.random.split(k_reset, num_episodes)
+        states = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
 
     def one_step(carry, k):
         st, alive, tot = carry

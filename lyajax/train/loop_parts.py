@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
+import jax.numpy as jnp
 
 from lyajax import rollout
 from lyajax.train import metrics as M
@@ -45,7 +46,7 @@ class LoopSpec:
 
 
 def init_agent_and_envs(spec: LoopSpec, key: jax.Array, hp: Any, num_envs: int):
-    """Split a seed's key into agent / env / loop keys; init the agent, reset ``num_envs`` envs.
+    """Split a seed's key into agent / env / loop keys; init the agent and the env states.
 
     Args:
         spec: the loop spec.
@@ -54,11 +55,27 @@ def init_agent_and_envs(spec: LoopSpec, key: jax.Array, hp: Any, num_envs: int):
         num_envs: N parallel training envs.
 
     Returns:
-        ``(agent_state, env_state [N], loop_key)``.
+        ``(agent_state, env_state [N], eval_start, loop_key)``. With resets per step
+        ``env_state`` are N reset states and ``eval_start`` is ``None``. With resets per
+        iteration (:func:`iteration_resets`) both are zero placeholders of the right shapes
+        (``eval_start`` ``[eval_episodes]``), replaced by :func:`use_starts` at the first
+        iteration, so the program holds one copy of ``env.reset`` instead of three (an MJX
+        reset is a physics forward pass, and each copy is compiled separately).
     """
     k_agent, k_env, k_loop = jax.random.split(key, 3)
     agent_state = spec.agent.init(k_agent, spec.hparams if hp is None else hp)
-    return agent_state, reset_envs(spec, k_env, num_envs), k_loop
+    if rollout.reset_per_step(spec.env, spec.config.reset_mode):
+        return agent_state, reset_envs(spec, k_env, num_envs), None, k_loop
+    env_state, eval_start = placeholder_states(spec, num_envs, spec.config.eval_episodes)
+    return agent_state, env_state, eval_start, k_loop
+
+
+def placeholder_states(spec: LoopSpec, *sizes: int) -> tuple:
+    """All-zero ``[size]`` env states per size, shaped like ``env.reset``'s (one abstract trace)."""
+    shapes = jax.eval_shape(lambda k: spec.env.reset(k, spec.env_params), jax.random.key(0))
+    return tuple(
+        jax.tree.map(lambda s: jnp.zeros((size, *s.shape), s.dtype), shapes) for size in sizes
+    )
 
 
 def act_envs(spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array):
@@ -91,18 +108,57 @@ def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array
     return jax.vmap(step)(keys, env_state, actions, fresh)  # None is an empty pytree
 
 
+class IterationStarts(NamedTuple):
+    """One iteration's reset states when resets are drawn per iteration (one vmapped reset).
+
+    Attributes:
+        first: ``[N]`` start states of the training envs, used at the loop's first iteration.
+        restart: ``[N]`` starts of the episodes that end in this iteration (env i from i).
+        eval: ``[eval_episodes]`` start states of the next evaluation.
+    """
+
+    first: Any
+    restart: Any
+    eval: Any
+
+
 def iteration_resets(spec: LoopSpec, key: jax.Array):
-    """Reset states for one iteration's auto-resets, per ``spec.config.reset_mode``.
+    """Reset states for one iteration, per ``spec.config.reset_mode``.
 
     Returns:
-        ``(key, fresh)``: with per-iteration resets (:func:`lyajax.rollout.reset_per_step`
-        false) ``key`` is split once and ``fresh`` holds ``[num_envs]`` reset states; else
-        ``(key, None)`` unchanged and :func:`step_envs` resets on every step.
+        ``(key, starts)``: with per-iteration resets (:func:`lyajax.rollout.reset_per_step`
+        false) ``key`` is split once and ``starts`` is an :class:`IterationStarts` drawn
+        by ONE vmapped ``env.reset`` over ``2 N + eval_episodes`` keys (the extra N + E
+        resets cost ~1/(T * frame_skip) of the iteration's physics); else ``(key, None)``
+        unchanged and :func:`step_envs` resets on every step.
     """
     if rollout.reset_per_step(spec.env, spec.config.reset_mode):
         return key, None
     key, k_reset = jax.random.split(key)
-    return key, reset_envs(spec, k_reset, spec.config.num_envs)
+    n, e = spec.config.num_envs, spec.config.eval_episodes
+    states = reset_envs(spec, k_reset, 2 * n + e)
+    part = lambda lo, hi: jax.tree.map(lambda x: x[lo:hi], states)
+    return key, IterationStarts(part(0, n), part(n, 2 * n), part(2 * n, 2 * n + e))
+
+
+def use_starts(starts: IterationStarts | None, first: jax.Array, env_state: Any, eval_start: Any):
+    """Apply :func:`iteration_resets`' draw at the start of an iteration.
+
+    Args:
+        starts: the iteration's :class:`IterationStarts`, or ``None`` (resets per step).
+        first: ``[]`` bool, this is the loop's first iteration (the carried env states
+            are :func:`init_agent_and_envs`' placeholders).
+        env_state: ``[N]`` carried env states.
+        eval_start: carried evaluation start states (or ``None``).
+
+    Returns:
+        ``(env_state, fresh, eval_start)``: ``fresh`` (``[N]`` restart states or ``None``)
+        goes to :func:`step_envs`, ``eval_start`` to :func:`evaluate_agent` via the carry.
+    """
+    if starts is None:
+        return env_state, None, eval_start
+    env_state = jax.tree.map(lambda a, b: jnp.where(first, a, b), starts.first, env_state)
+    return env_state, starts.restart, starts.eval
 
 
 def reset_envs(spec: LoopSpec, key: jax.Array, num_envs: int):
@@ -112,7 +168,12 @@ def reset_envs(spec: LoopSpec, key: jax.Array, num_envs: int):
 
 
 def evaluate_agent(
-    spec: LoopSpec, key: jax.Array, agent_state: Any, num_episodes: int, max_steps: int
+    spec: LoopSpec,
+    key: jax.Array,
+    agent_state: Any,
+    num_episodes: int,
+    max_steps: int,
+    states: Any = None,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """The end-of-chunk deterministic evaluation on separate env states.
 
@@ -121,6 +182,8 @@ def evaluate_agent(
         agent_state: the agent state whose deterministic ``act`` is evaluated.
         num_episodes: parallel evaluation episodes.
         max_steps: static evaluation horizon.
+        states: ``[num_episodes]`` start states (the carried ``eval_start`` of
+            :func:`use_starts`), or ``None`` to reset them here.
 
     Returns:
         ``(next_loop_key, metrics)`` with the ``eval/...`` scalars of
@@ -128,7 +191,9 @@ def evaluate_agent(
     """
     key, k_eval = jax.random.split(key)
     policy = lambda k, obs: spec.agent.act(k, agent_state, obs, deterministic=True)[0]
-    return key, rollout.evaluate(spec.env, spec.env_params, policy, k_eval, num_episodes, max_steps)
+    return key, rollout.evaluate(
+        spec.env, spec.env_params, policy, k_eval, num_episodes, max_steps, states
+    )
 
 
 def step_metrics(reward: jax.Array, cost: jax.Array, safety_cost: jax.Array) -> dict:

@@ -167,7 +167,11 @@ class OffPolicyConfig:
 
 
 class OffPolicyCarry(NamedTuple):
-    """Everything the loop carries (one seed)."""
+    """Everything the loop carries (one seed).
+
+    ``eval_start``: ``[eval_episodes]`` start states of the next evaluation, drawn with the
+    iteration's resets (per-iteration resets, ``loop_parts.use_starts``), or ``None``.
+    """
 
     agent: Any
     env: Any
@@ -175,6 +179,7 @@ class OffPolicyCarry(NamedTuple):
     edge: buffers.EdgeState | None
     key: jax.Array
     env_steps: jax.Array
+    eval_start: Any = None
 
 
 def _zero_transition(env, env_params) -> Transition:
@@ -201,7 +206,8 @@ def _zero_transition(env, env_params) -> Transition:
 def _init(spec: LoopSpec, example: Transition, key, hp=None) -> OffPolicyCarry:
     """Fresh carry of one seed: agent, N reset envs, empty buffers, loop key, 0 steps."""
     cfg = spec.config
-    agent_state, env_state, k_loop = loop_parts.init_agent_and_envs(spec, key, hp, cfg.num_envs)
+    init = loop_parts.init_agent_and_envs(spec, key, hp, cfg.num_envs)
+    agent_state, env_state, eval_start, k_loop = init
     edge = buffers.edge_init(example, cfg.edge_buffer_size) if cfg.edge_buffer_size else None
     return OffPolicyCarry(
         agent=agent_state,
@@ -210,6 +216,7 @@ def _init(spec: LoopSpec, example: Transition, key, hp=None) -> OffPolicyCarry:
         edge=edge,
         key=k_loop,
         env_steps=jnp.zeros((), jnp.int32),
+        eval_start=eval_start,
     )
 
 
@@ -283,7 +290,11 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     key, k_col, k_upd = jax.random.split(carry.key, 3)
     steps_before = carry.env_steps.astype(jnp.float32)
     carry = carry._replace(key=key)
-    k_col, fresh = loop_parts.iteration_resets(spec, k_col)
+    k_col, starts = loop_parts.iteration_resets(spec, k_col)
+    env_state, fresh, eval_start = loop_parts.use_starts(
+        starts, carry.env_steps == 0, carry.env, carry.eval_start
+    )
+    carry = carry._replace(env=env_state, eval_start=eval_start)
     collect = functools.partial(_collect_step, spec, fresh)
     carry, step_stats = jax.lax.scan(
         collect, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
@@ -310,7 +321,7 @@ def _chunk(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     for k in loop_parts.STEP_NAMES:
         out[k] = stats[k].mean()
     key, evals = loop_parts.evaluate_agent(
-        spec, carry.key, carry.agent, cfg.eval_episodes, spec.env.max_steps
+        spec, carry.key, carry.agent, cfg.eval_episodes, spec.env.max_steps, carry.eval_start
     )
     carry = carry._replace(key=key)
     out.update(evals)

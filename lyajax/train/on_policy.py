@@ -68,7 +68,8 @@ class OnPolicyConfig:
     # state per env per iteration, drawn before the unroll; an episode that ends restarts
     # from it -- twice in one unroll means the same start twice), or "auto" = per_iteration
     # for envs with ``costly_reset`` (MJX, brax: a reset is a physics forward pass, +~20 %
-    # per step), per_step otherwise (lyajax.rollout.reset_per_step).
+    # per step), per_step otherwise (lyajax.rollout.reset_per_step). The same draw gives
+    # the first states and the evaluation's starts (loop_parts.iteration_resets).
     reset_mode: str = "auto"
 
     def __post_init__(self):
@@ -112,6 +113,8 @@ class OnPolicyCarry(NamedTuple):
         episode_return: ``[N]`` running reward sum of the current episodes.
         episode_safety_cost: ``[N]`` running safety-cost sum of the current episodes.
         iteration: ``[]`` int32 completed iterations.
+        eval_start: ``[eval_episodes]`` start states of the next evaluation, drawn with the
+            iteration's resets (per-iteration resets), or ``None`` (the evaluation resets).
     """
 
     agent_state: Any
@@ -120,14 +123,16 @@ class OnPolicyCarry(NamedTuple):
     episode_return: jax.Array
     episode_safety_cost: jax.Array
     iteration: jax.Array
+    eval_start: Any = None
 
 
 def _init(spec: LoopSpec, key, hp=None) -> OnPolicyCarry:
     """Fresh carry of one seed: agent, N reset envs, loop key, zero episode sums."""
     n = spec.config.num_envs
-    agent_state, env_state, k_loop = loop_parts.init_agent_and_envs(spec, key, hp, n)
+    agent_state, env_state, eval_start, k_loop = loop_parts.init_agent_and_envs(spec, key, hp, n)
     zeros = jnp.zeros((n,), jnp.float32)
-    return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, jnp.zeros((), jnp.int32))
+    step0 = jnp.zeros((), jnp.int32)
+    return OnPolicyCarry(agent_state, env_state, k_loop, zeros, zeros, step0, eval_start)
 
 
 def _collect_step(spec: LoopSpec, agent_state, fresh, c, key):
@@ -154,16 +159,16 @@ def _collect_step(spec: LoopSpec, agent_state, fresh, c, key):
 def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
     """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``).
 
-    With per-iteration resets (``OnPolicyConfig.reset_mode``) one ``[N]`` batch of reset
-    states is drawn before the unroll and serves every episode end in it.
+    With per-iteration resets (``OnPolicyConfig.reset_mode``) one batch of reset states is
+    drawn before the unroll: N serve every episode end in it, E the next evaluation, and
+    N more the training envs' first episodes (``loop_parts.use_starts``).
     """
-    init_c = (
-        carry.env_state,
-        carry.episode_return,
-        carry.episode_safety_cost,
-        jnp.zeros((3,), jnp.float32),
+    key, starts = loop_parts.iteration_resets(spec, key)
+    first = carry.iteration == 0
+    env_state, fresh, eval_start = loop_parts.use_starts(
+        starts, first, carry.env_state, carry.eval_start
     )
-    key, fresh = loop_parts.iteration_resets(spec, key)
+    init_c = (env_state, carry.episode_return, carry.episode_safety_cost, jnp.zeros(3, jnp.float32))
     step = functools.partial(_collect_step, spec, carry.agent_state, fresh)
     keys = jax.random.split(key, spec.config.unroll_length)
     (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(step, init_c, keys)
@@ -175,7 +180,12 @@ def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
         episode_safety_cost=ended[1] / jnp.maximum(count, 1.0),
         episodes_ended=count,
     )
-    carry = carry._replace(env_state=env_state, episode_return=ep_ret, episode_safety_cost=ep_safe)
+    carry = carry._replace(
+        env_state=env_state,
+        episode_return=ep_ret,
+        episode_safety_cost=ep_safe,
+        eval_start=eval_start,
+    )
     return carry, rollout, ended
 
 
@@ -216,7 +226,7 @@ def _chunk(spec: LoopSpec, carry: OnPolicyCarry, _=None):
     metrics["train/episodes"] = ended[2]
     eval_steps = cfg.eval_max_steps or int(spec.env.max_steps)
     key, evals = loop_parts.evaluate_agent(
-        spec, carry.key, carry.agent_state, cfg.eval_episodes, eval_steps
+        spec, carry.key, carry.agent_state, cfg.eval_episodes, eval_steps, carry.eval_start
     )
     metrics.update(evals)
     metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(cfg.steps_per_iteration)

@@ -187,6 +187,30 @@ def test_per_iteration_resets_for_costly_envs():
     assert flags["auto"].sum() == 2 * (60 // 7)  # 60 steps per env: 8 episode ends each
 
 
+def test_per_iteration_resets_replace_the_placeholders_before_the_first_step():
+    """With per-iteration resets the carry starts from zero placeholders (the program holds
+    one ``env.reset``); the first stored transition of every env must start from a real
+    reset state (obs 1 here, where the placeholder and every later step have obs 0), and
+    the evaluation must start from drawn reset states too."""
+
+    class MarkedReset(ConstCostEnv):
+        costly_reset = True
+
+        def reset(self, key, params):
+            return super().reset(key, params)._replace(obs=jnp.ones(2))
+
+    cfg = OffPolicyConfig(
+        num_envs=2, total_steps=40, steps_per_iter=20, grad_steps_per_iter=1, batch_size=8,
+        buffer_size=40, warmup_steps=20, eval_every=20, eval_episodes=3,
+    )  # fmt: skip
+    trainer = make_train(MarkedReset(max_steps=7), (), sac.make(2, 1, TINY_SAC), cfg)
+    carry, m = jax.jit(trainer.train)(jax.random.key(0))
+    obs = np.asarray(carry.buffer.data.obs)  # [rows, envs, 2]
+    np.testing.assert_array_equal(obs[0], np.ones((2, 2)))
+    np.testing.assert_array_equal(np.asarray(carry.eval_start.obs), np.ones((3, 2)))
+    np.testing.assert_array_equal(np.asarray(m[M.EVAL_LENGTH]), [7.0, 7.0])
+
+
 @pytest.mark.parametrize(
     "kw, match",
     [
