@@ -36,6 +36,8 @@ import time
 import jax
 import jax.numpy as jnp
 
+from benchmarks import common
+
 DEFAULT_ENVS = (
     "halfcheetah-safe",
     "halfcheetah-safe-fast",
@@ -229,6 +231,8 @@ def meta() -> dict:
         "backend": jax.default_backend(),
         "jax": jax.__version__,
         "mujoco": mujoco.__version__,
+        "mujoco_mjx": common.package_version("mujoco-mjx"),
+        "brax": common.package_version("brax"),
         "python": platform.python_version(),
         "precision": os.environ.get("JAX_DEFAULT_MATMUL_PRECISION", "default"),
     }

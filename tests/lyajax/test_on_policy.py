@@ -2,6 +2,7 @@
 episode-safety-cost bookkeeping, and bad settings rejected before compiling."""
 
 import dataclasses
+import re
 import time
 
 import jax
@@ -211,37 +212,28 @@ def test_per_iteration_resets_share_one_reset_and_start_from_real_states():
     """With per-iteration resets the program holds ONE ``env.reset`` (the iteration's draw
     of 2N + E states) instead of three (initial states, auto-resets, evaluation); the
     zero placeholders of the carry are replaced before the first step, and the evaluation
-    starts from drawn reset states."""
-
-    class CountingDrift(DriftEnv):
-        traces = 0
-
-        def reset(self, key, params):
-            CountingDrift.traces += 1
-            return super().reset(key, params)
+    starts from drawn reset states. The trainers wrap the env in ``TraceOnce``, so every
+    reset / step call site is one ``call @reset`` / ``call @step`` in the lowered program."""
 
     def update(key, state, rollout, lr_scale):
         return state, {"obs0": rollout.transitions.obs[0]}  # [N, 2] first step of the unroll
 
     act = lambda key, state, obs, deterministic=False: (jnp.ones((1,)), {})
     agent = Agent(init=lambda key, hp=None: jnp.zeros(()), act=act, update=update)
-    env = CountingDrift()
-    traces = {}
+    sites = {}
     for mode in ("per_iteration", "per_step"):
         loop = OnPolicyConfig(
             num_envs=3, unroll_length=5, total_steps=30, eval_every=15, eval_episodes=4,
             reset_mode=mode,
         )  # fmt: skip
-        trainer = make_train(env, env.default_params(), agent, loop)
-        CountingDrift.traces = 0
-        fn = jax.jit(trainer.train)
-        fn.lower(jax.random.key(0))
-        traces[mode] = CountingDrift.traces
+        fn = jax.jit(make_train(ENV, ENV.default_params(), agent, loop).train)
+        text = fn.lower(jax.random.key(0)).as_text()
+        count = lambda f: len(re.findall(rf"call @{f}(_\d+)?\(", text))
+        sites[mode] = (count("reset"), count("step"))
         if mode == "per_iteration":
             carry, m = fn(jax.random.key(0))
-    # per_iteration: one abstract shape trace (the placeholders) + one reset in the program;
-    # per_step: initial reset, auto-reset inside env_step, evaluation reset
-    assert traces == {"per_iteration": 2, "per_step": 3}
+    # per_step: initial reset, auto-reset inside env_step, evaluation reset; two steps each
+    assert sites == {"per_iteration": (1, 2), "per_step": (3, 2)}
     obs0 = np.asarray(m["obs0"])[0]  # first iteration: the states the loop started from
     assert np.all(obs0[:, 1] == 0.0) and np.all(np.abs(obs0[:, 0]) < 2.0)
     assert len(set(obs0[:, 0].tolist())) == 3 and np.all(obs0[:, 0] != 0.0)  # not placeholders
