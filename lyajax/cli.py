@@ -16,13 +16,14 @@ import argparse
 import dataclasses
 import importlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from lyajax import runs
-from lyajax.driver import DivergedError, train_run
+from lyajax.driver import COMPILE_CACHE_ENV, DivergedError, enable_compile_cache, train_run
 
 STEPS_FIELDS = ("total_steps", "total_env_steps", "num_steps", "steps")
 
@@ -248,6 +249,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``."""
     from lyajax import plotting
 
+    if args.compile_cache:
+        enable_compile_cache(args.compile_cache)
     if args.resume:
         given = [f"--{k}" for k in ("algo", "env", "seeds", "steps", "out") if getattr(args, k)]
         if given or args.set or args.force:
@@ -357,6 +360,13 @@ def make_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--max-chunks", type=int, help="stop after this many chunks (resume later)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument(
+        "--compile-cache",
+        metavar="DIR",
+        default=os.environ.get(COMPILE_CACHE_ENV) or None,
+        help="keep compiled programs in DIR so a later run with the same settings skips "
+        f"the XLA compile (default: ${COMPILE_CACHE_ENV}, unset = off)",
+    )
     t.add_argument(
         "--devices",
         default=None,

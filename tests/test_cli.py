@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 import types
 from typing import NamedTuple
 
@@ -296,3 +299,30 @@ def test_train_rejects_more_devices_than_exist(tmp_path, capsys):
     assert rc == 2
     assert "64" in capsys.readouterr().err
     assert not out.exists()  # nothing written
+
+
+@pytest.mark.slow
+def test_compile_cache_is_reused_across_processes(tmp_path, capsys):
+    """``--compile-cache DIR``: the first process writes its compiled program to DIR, a second
+    identical run (a new process) gets the same metrics; a path that cannot be a directory
+    is rejected before anything is built."""
+    cache = tmp_path / "xla"
+    cmd = [sys.executable, "-m", "lyajax.cli", "train", "--algo", "sac", "--env", "cartpole-cost"]
+    cmd += ["--steps", "1000", "--no-progress", "--compile-cache", str(cache)] + TINY
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    for name in ("a", "b"):
+        done = subprocess.run(cmd + ["--out", str(tmp_path / name)], env=env, capture_output=True)
+        assert done.returncode == 0, done.stderr.decode()[-2000:]
+        if name == "a":
+            entries = [p for p in cache.iterdir() if not p.name.startswith(".")]
+            assert entries, "nothing was written to the compile cache"
+    a = runs.read_metrics(tmp_path / "a" / runs.METRICS)
+    b = runs.read_metrics(tmp_path / "b" / runs.METRICS)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    rc = cli.main(["train", "--algo", "sac", "--env", "cartpole-cost", "--out", str(tmp_path / "c"),
+                   "--compile-cache", str(blocker / "sub")])  # fmt: skip
+    assert rc == 2 and not (tmp_path / "c").exists()
+    assert "compile cache" in capsys.readouterr().err
