@@ -4,7 +4,7 @@
 # every row, so a timeout keeps what ran. One call per PART (each fits the 600 s limit):
 #   PART=xml bash benchmarks/gpu_mjx_envs.sh     # CPU-MuJoCo solver at 4096 (new raw baseline)
 #   PART=big bash benchmarks/gpu_mjx_envs.sh     # 16384 envs, fast solver
-#   PART=fetch bash benchmarks/gpu_mjx_envs.sh   # fetch-reach at 1024 / 4096
+#   PART=fetch bash benchmarks/gpu_mjx_envs.sh   # fetch-reach-fingers 1024/4096, fetch-reach 4096
 #   PART=fast bash benchmarks/gpu_mjx_envs.sh    # fast solver at 4096 (measured in session 3)
 # Measured on an H200 (session 3): a halfcheetah row with all peers takes ~100 s with
 # imports, an ant row ~170 s (RK4: 34-42 s per MJX program compile); fetch-reach did not
@@ -26,8 +26,10 @@ case "${PART:-xml}" in
     timeout 540 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 16384 --steps 20 \
       --repeats 2 --brax-own-batches --out $OUT/mjx_16384_fast.json > $OUT/mjx.log 2>&1 ;;
   fetch)
-    timeout 540 $M --envs fetch-reach --batches 1024 4096 --steps 20 --repeats 1 \
-      --out $OUT/mjx_fetch.json > $OUT/mjx.log 2>&1 ;;
+    timeout 200 $M --envs fetch-reach-fingers --batches 1024 4096 --steps 20 --repeats 1 \
+      --out $OUT/mjx_fetch_fingers.json > $OUT/mjx.log 2>&1
+    timeout 340 $M --envs fetch-reach --batches 4096 --steps 20 --repeats 1 \
+      --out $OUT/mjx_fetch.json >> $OUT/mjx.log 2>&1 ;;
   fast)
     timeout 300 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 4096 --steps 50 \
       --repeats 2 --out $OUT/mjx_4096_fast.json > $OUT/mjx.log 2>&1 ;;

@@ -44,6 +44,7 @@ DEFAULT_ENVS = (
     "ant-safe",
     "ant-safe-fast",
     "fetch-reach",
+    "fetch-reach-fingers",
 )
 BRAX_PEER = {"halfcheetah": "halfcheetah", "ant": "ant"}
 

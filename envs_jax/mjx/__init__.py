@@ -3,8 +3,9 @@ imported only when one of these envs is made.
 
 Names: ``halfcheetah-safe``, ``halfcheetah-safe-fast``, ``halfcheetah-cost`` (half_cheetah.py),
 ``ant-safe``, ``ant-safe-fast``, ``ant-cost`` (ant.py), ``fetch-reach`` (fetch_reach.py;
-needs the ``gymnasium-robotics`` package for its model). ``*-fast`` = the cheap solver
-variant (``envs_jax.mjx.base.SOLVERS``). Rendering: ``envs_jax.mjx.render``.
+needs the ``gymnasium-robotics`` package for its model; ``fetch-reach-fingers`` keeps only the
+finger contacts). ``*-fast`` = the cheap solver variant (``envs_jax.mjx.base.SOLVERS``).
+Rendering: ``envs_jax.mjx.render``.
 """
 
 from envs_jax.registry import register
@@ -17,6 +18,7 @@ _NAMES = {
     "ant-safe-fast": ("ant", "Ant", {"task": "safe", "solver": "fast"}),
     "ant-cost": ("ant", "Ant", {"task": "cost"}),
     "fetch-reach": ("fetch_reach", "FetchReach", {}),
+    "fetch-reach-fingers": ("fetch_reach", "FetchReach", {"contacts": "fingers"}),
 }
 
 

@@ -20,6 +20,19 @@ Model changes (the smallest that lets ``mjx.put_model`` load it; platform notes)
 * The weld's relative pose is reset to identity before compiling, as gymnasium-robotics'
   ``reset_mocap_welds`` does at set-up.
 
+``fetch-reach-fingers`` (``contacts="fingers"``) goes one step further: only the two finger
+boxes keep their contacts (with the table and the floor); every other robot geom gets
+``contype`` 0. MJX groups collisions per geom-type pair and per distinct mesh, so the
+default model compiles 32 collision functions (15 meshes x {floor, table} + the fingers)
+and this variant 2. CPU MuJoCo on the *unmodified* XML, under random actions and a greedy
+reach towards goals drawn as here (down to 1.5 cm below the table top), made penetrating
+contacts only between the fingers and the table, plus rare robot self-contacts, which the
+default drops too (``test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes``).
+Pressed onto the table, its grip follows CPU MuJoCo within 1.3 mm per re-synced step and
+7 mm in a 20-step free run (``test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table``).
+Compile on the 2-core CPU, 4 envs: reset 16 s, a 10-step scan of steps ~44 s, against
+5.6 CPU-minutes for the default's reset + step (session 1).
+
 Parity (``tests/envs/mjx/test_mjx_fetch.py``): MJX 3.17 and MuJoCo 4.0.1 compute the weld
 constraint's reference acceleration slightly differently (everything else in the constraint
 rows agrees in float64), so from the same state one env step moves the grip by up to ~2 mm
@@ -79,16 +92,29 @@ def reach_xml() -> str:
     )
 
 
-def edit_model(m: Any) -> None:
-    """The model changes listed in the module docstring (in place)."""
+#: Bodies whose geoms keep their contacts in the ``fingers`` variant.
+FINGER_BODIES = ("robot0:r_gripper_finger_link", "robot0:l_gripper_finger_link")
+CONTACTS = ("robot", "fingers")
+
+
+def edit_model(m: Any, contacts: str = "robot") -> None:
+    """The model changes listed in the module docstring (in place).
+
+    ``contacts="fingers"`` also switches off every robot geom's contacts except the two
+    finger boxes' (with the table and the floor), see the module docstring.
+    """
     import mujoco
 
+    if contacts not in CONTACTS:
+        raise ValueError(f"contacts must be one of {CONTACTS}, got {contacts!r}")
     m.geom_margin[:] = 0.0
     m.geom_gap[:] = 0.0
     for g in range(m.ngeom):
         body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
         if body.startswith("robot0:") and m.geom_contype[g]:
             m.geom_conaffinity[g] = 0
+            if contacts == "fingers" and body not in FINGER_BODIES:
+                m.geom_contype[g] = 0
     reset_mocap_welds(m)
 
 
@@ -146,6 +172,8 @@ class FetchReach:
 
     Args:
         solver: ``"xml"`` (the XML's solver = CPU MuJoCo) or ``"fast"``.
+        contacts: ``"robot"`` (robot geoms against floor and table) or ``"fingers"`` (only
+            the two finger boxes; ``fetch-reach-fingers``, see the module docstring).
     """
 
     costly_reset = True  # reset = a physics forward pass (lyajax.rollout.reset_per_step)
@@ -154,9 +182,11 @@ class FetchReach:
     action_size = 4
     obs_size = 16
 
-    def __init__(self, solver: str = "xml"):
+    def __init__(self, solver: str = "xml", contacts: str = "robot"):
         self.name = "fetch-reach" + ("" if solver == "xml" else f"-{solver}")
-        self.sim = MjxTask(reach_xml(), N_SUBSTEPS, solver, edit=edit_model)
+        self.name += "" if contacts == "robot" else f"-{contacts}"
+        edit = lambda m: edit_model(m, contacts)
+        self.sim = MjxTask(reach_xml(), N_SUBSTEPS, solver, edit=edit)
         d0 = env_setup(self.sim.mj_model)
         self.init_qpos = np.asarray(d0.qpos, np.float32)
         self.init_qvel = np.asarray(d0.qvel, np.float32)

@@ -27,6 +27,7 @@ no contact in any substep (asserted), so dropping the contact pipeline changes t
 program, not the physics compared.
 """
 
+import collections
 import importlib.util
 
 import jax
@@ -102,8 +103,10 @@ class CpuFetch:
         d.mocap_pos[:], d.mocap_quat[:] = np.asarray(data.mocap_pos), np.asarray(data.mocap_quat)
         mujoco.mj_forward(self.m, d)
 
-    def step(self, a):
-        """One env step (20 substeps); returns the most contacts seen in a substep."""
+    def step(self, a, on_substep=None):
+        """One env step (20 substeps); returns the most contacts seen in a substep.
+
+        ``on_substep(d)`` (optional) sees the ``MjData`` after every substep."""
         d, a = self.d, np.clip(a, -1.0, 1.0)
         d.mocap_pos[0] = d.xpos[self.link] + 0.05 * a[:3]
         d.mocap_quat[0] = d.xquat[self.link] + REF_QUAT
@@ -111,6 +114,8 @@ class CpuFetch:
         for _ in range(20):
             mujoco.mj_step(self.m, d)
             ncon = max(ncon, d.ncon)
+            if on_substep is not None:
+                on_substep(d)
         d.qpos[self.fingers] = 0.0
         mujoco.mj_forward(self.m, d)
         return ncon
@@ -181,3 +186,86 @@ def test_end_effector_follows_cpu_mujoco(fetch):
     np.testing.assert_array_equal(np.asarray(state.obs[10:13]), np.asarray(state.obs[:3]))
     np.testing.assert_allclose(np.asarray(state.obs[3:5]), 0.0, atol=1e-6)
     assert not bool(state.terminated)
+
+
+@pytest.mark.slow
+@pytest.mark.parity
+def test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes():
+    """``fetch-reach-fingers`` keeps only the two finger boxes' contacts (with the table and
+    the floor). CPU MuJoCo on the UNMODIFIED reach.xml, 20 episodes of random actions and 20
+    of a greedy reach towards goals drawn as gymnasium-robotics draws them (initial grip +
+    U(-0.15, 0.15)^3, down to 1.5 cm below the table top): every penetrating contact involves
+    a finger, except robot self-contacts, which the default env drops too; finger-table
+    contacts do occur, so the check is not empty."""
+    m = xml_model()
+    body = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
+    kinds = collections.Counter()
+
+    def record(d):
+        for c in d.contact[: d.ncon]:
+            if c.dist < 0:
+                b1, b2 = body(c.geom1), body(c.geom2)
+                if {b1, b2} & set(fetch_reach.FINGER_BODIES):
+                    kinds["finger"] += 1
+                elif b1.startswith("robot0:") and b2.startswith("robot0:"):
+                    kinds["robot-self"] += 1
+                else:
+                    kinds[f"{b1}/{b2}"] += 1
+
+    rng = np.random.default_rng(1)
+    for policy in ("random", "greedy"):
+        for _ in range(20):
+            ref = CpuFetch(m)
+            goal = ref.grip + rng.uniform(-0.15, 0.15, 3)
+            for _ in range(50):
+                if policy == "random":
+                    a = rng.uniform(-1.0, 1.0, 4)
+                else:
+                    a = np.append(np.clip((goal - ref.grip) / 0.05, -1.0, 1.0), 0.0)
+                ref.step(a, record)
+    print("penetrating contacts (substeps x contacts):", dict(kinds))
+    assert kinds["finger"] > 0
+    assert set(kinds) <= {"finger", "robot-self"}, dict(kinds)
+    # and the variant's model collides exactly the finger geoms of the robot
+    fm = fetch_reach.FetchReach(contacts="fingers").sim.mj_model
+    colliding = {
+        mujoco.mj_id2name(fm, mujoco.mjtObj.mjOBJ_BODY, int(fm.geom_bodyid[g]))
+        for g in range(fm.ngeom)
+        if fm.geom_contype[g] | fm.geom_conaffinity[g]
+    }
+    assert {b for b in colliding if b and b.startswith("robot0:")} == set(fetch_reach.FINGER_BODIES)
+
+
+#: Down onto the table, then along it (the fingers press on the table top throughout).
+TABLE_ACTIONS = np.concatenate(
+    [np.tile([0.0, 0.0, -1.0, 0.0], (8, 1)), np.tile([0.6, 0.4, -0.5, 0.0], (12, 1))]
+).astype(np.float32)
+
+
+@pytest.mark.slow
+@pytest.mark.parity
+def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table():
+    """``fetch-reach-fingers`` pressed onto the table: the grip follows CPU MuJoCo on the
+    unmodified XML step by step (re-synced) and in a free run, with finger-table contacts
+    present in the reference."""
+    env = fetch_reach.FetchReach(contacts="fingers")
+    params = env.default_params()
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.key(0), params)
+    free, synced = CpuFetch(xml_model()), CpuFetch(xml_model())
+    one_step, drift, contacts = [], [], 0
+    for i, a in enumerate(TABLE_ACTIONS):
+        synced.sync(state.sim.data)
+        synced.step(a)
+        contacts = max(contacts, free.step(a))
+        state = step(jax.random.key(i), state, a, params)
+        grip = np.asarray(state.obs[:3])
+        one_step.append(np.abs(grip - synced.grip).max())
+        drift.append(np.abs(grip - free.grip).max())
+    print(
+        f"fingers on table: one-step error max {max(one_step):.2e} m, free drift "
+        f"{max(drift):.2e} m, grip z {free.grip[2]:.3f}, most contacts {contacts}"
+    )
+    assert contacts > 0 and free.grip[2] < 0.45  # the fingers were on the table
+    assert max(one_step) < ONE_STEP_M
+    assert max(drift) < FREE_DRIFT_M
