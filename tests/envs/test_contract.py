@@ -15,6 +15,9 @@ MJX names would exceed the suite's time budget.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -194,7 +197,32 @@ def test_truncation_exactly_at_max_steps(h):
     pytest.fail(f"{h.name}: every zero-action episode terminated before {TRUNCATE_AT} steps")
 
 
+#: Per attempt, and attempts, of the MJX vmap check in a subprocess (see below).
+VMAP_SUBPROCESS_TIMEOUT_S, VMAP_SUBPROCESS_ATTEMPTS = 300, 3
+
+
 def test_jit_vmap_over_1024_envs_matches_single(h):
+    """MJX envs run this check in a fresh process, retried on a timeout: on XLA:CPU
+    (jaxlib 0.10.2, 2 cores) the batched LAPACK Cholesky of MJX's solver sometimes blocks
+    forever (``lapack_spotrf_ffi`` -> ``ParallelBatchMap`` -> ``BlockingCounter::Wait``,
+    seen with gdb in this test; README "Known problems"). A hang is the library's, not an
+    assertion failure, so it is retried; an assertion failure in the subprocess fails."""
+    if not getattr(h.default_env.unwrapped, "costly_reset", False):
+        check_vmap_matches_single(h)
+        return
+    cmd = [sys.executable, __file__, h.name]
+    for _ in range(VMAP_SUBPROCESS_ATTEMPTS):
+        try:
+            done = subprocess.run(cmd, capture_output=True, timeout=VMAP_SUBPROCESS_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            continue
+        assert done.returncode == 0, done.stderr.decode()[-3000:]
+        return
+    pytest.fail(f"{h.name}: the vmap check hung {VMAP_SUBPROCESS_ATTEMPTS} times")
+
+
+def check_vmap_matches_single(h):
+    """1024 vmapped reset + step in one program equal the single-env jitted functions."""
     keys, actions, nxt = h.batched(jax.random.key(11), h.params)
     assert nxt.obs.shape == (NUM_ENVS, h.env.obs_size)
     assert nxt.reward.shape == nxt.terminated.shape == (NUM_ENVS,)
@@ -229,3 +257,7 @@ def test_disturbance_direction_matches_disturbance_shape(h):
     state = h.reset(key, h.params)
     direction = h.env.disturbance_direction(state, sample_action(h.env, key))
     assert jnp.shape(direction) == jnp.shape(h.params.disturbance)
+
+
+if __name__ == "__main__":  # the MJX vmap check in its own process (see its test)
+    check_vmap_matches_single(Harness(sys.argv[1]))
