@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from envs_jax import wrappers
 from lyajax import rollout
 from lyajax.train import metrics as M
 from lyajax.types import Agent, Trainer
@@ -31,7 +32,7 @@ class LoopSpec:
     """What a trainer closes over: static Python objects, never traced as a pytree.
 
     Attributes:
-        env: an env with the protocol of DESIGN.md §4.
+        env: an env with the protocol of DESIGN.md §4 (stored wrapped in ``TraceOnce``).
         env_params: its params (training and evaluation envs).
         agent: the :class:`lyajax.types.Agent`.
         config: the loop's static config (``OffPolicyConfig`` / ``OnPolicyConfig``).
@@ -43,6 +44,11 @@ class LoopSpec:
     agent: Agent
     config: Any
     hparams: Any = None
+
+    def __post_init__(self):
+        # every trainer steps the env through TraceOnce (envs_jax.wrappers), so each call
+        # site of step / reset in the program reuses one trace
+        object.__setattr__(self, "env", wrappers.trace_once(self.env))
 
 
 def init_agent_and_envs(spec: LoopSpec, key: jax.Array, hp: Any, num_envs: int):

@@ -51,7 +51,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from envs_jax import wrappers
 from lyajax import buffers, rollout
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
@@ -352,7 +351,7 @@ def make_train(
     """
     if not isinstance(config, OffPolicyConfig):
         raise ValueError(f"make_train: config must be an OffPolicyConfig, got {type(config)}")
-    spec = LoopSpec(wrappers.trace_once(env), env_params, agent, config, hparams)
+    spec = LoopSpec(env, env_params, agent, config, hparams)
     init = functools.partial(_init, spec, _zero_transition(env, env_params))
     chunk = functools.partial(_chunk, spec)
     return loop_parts.make_trainer(init, chunk, config.num_evals, config.steps_per_eval)

@@ -41,7 +41,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from envs_jax import wrappers
 from lyajax import rollout as rollout_lib
 from lyajax.train import loop_parts
 from lyajax.train import metrics as M
@@ -253,7 +252,7 @@ def make_train(
     """
     if not isinstance(config, OnPolicyConfig):
         raise ValueError(f"config must be an OnPolicyConfig, got {type(config).__name__}")
-    spec = LoopSpec(wrappers.trace_once(env), env_params, agent, config, hparams)
+    spec = LoopSpec(env, env_params, agent, config, hparams)
     init = functools.partial(_init, spec)
     jax.eval_shape(lambda k: _iteration(spec, init(k)), jax.random.key(0))
     steps_per_eval = config.steps_per_iteration * config.iterations_per_eval
