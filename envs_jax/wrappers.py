@@ -135,8 +135,9 @@ class TraceOnce(Wrapper):
     of the step (for an MJX robot: the whole physics pipeline) while tracing. With it the
     inner ``jit`` hits JAX's trace cache at the second call site with the same per-env
     shapes (``vmap`` batches the cached jaxpr), and XLA inlines it, so the numbers are
-    unchanged. Measured on the 2-core CPU for PPO on brax's MJX ant (128 envs): lowering
-    11.1 s -> 5.7 s, compile 31.4 s -> 29.2 s. The trainers apply it themselves.
+    unchanged. Measured on the 2-core CPU for PPO on brax's MJX ant (128 envs,
+    ``benchmarks/compile_time.py``): lowering 11.6 s -> 5.7 s, XLA compile 30.6 s -> 29.5 s.
+    The trainers apply it themselves (``lyajax.train.loop_parts.LoopSpec``).
     """
 
     def __init__(self, env: Any):

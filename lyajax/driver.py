@@ -30,7 +30,8 @@ def enable_compile_cache(path: str | Path) -> Path:
 
     A later process that builds the same program (same trainer settings, jax/jaxlib and
     XLA flags: JAX keys the cache on all of them) loads it instead of compiling: on the
-    2-core CPU a small PPO program went from 7.6 s to 1.6 s (lowering still runs).
+    2-core CPU a small SAC run's compile went from 5.5 s to 1.3 s (lowering still runs;
+    ``benchmarks/compile_time.py --cache``).
 
     Raises:
         ValueError: the directory cannot be created or written (the message names it).

@@ -30,8 +30,7 @@ contacts only between the fingers and the table, plus rare robot self-contacts, 
 default drops too (``test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes``).
 Pressed onto the table, its grip follows CPU MuJoCo within 1.3 mm per re-synced step and
 7 mm in a 20-step free run (``test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table``).
-Compile on the 2-core CPU, 4 envs: reset 16 s, a 10-step scan of steps ~44 s, against
-5.6 CPU-minutes for the default's reset + step (session 1).
+Its compile time is not benchmarked yet (``benchmarks/mjx_envs.py`` lists it).
 
 Parity (``tests/envs/mjx/test_mjx_fetch.py``): MJX 3.17 and MuJoCo 4.0.1 compute the weld
 constraint's reference acceleration slightly differently (everything else in the constraint
