@@ -3,6 +3,7 @@
 # our solver settings (issue 5). Device tool; writes into $OUT; the JSONs are rewritten after
 # every row, so a timeout keeps what ran. One call per PART (each fits the 600 s limit):
 #   PART=xml bash benchmarks/gpu_mjx_envs.sh     # CPU-MuJoCo solver at 4096 (new raw baseline)
+#   PART=xmlhc-same ...                          # halfcheetah of xml; brax code on our models
 #   PART=big bash benchmarks/gpu_mjx_envs.sh     # 16384 envs, fast solver
 #   PART=fetch bash benchmarks/gpu_mjx_envs.sh   # fetch-reach-fingers 1024/4096, fetch-reach 4096
 #   PART=fast bash benchmarks/gpu_mjx_envs.sh    # fast solver at 4096 (measured in session 3)
@@ -19,12 +20,20 @@ M="python3 -m benchmarks.mjx_envs"
 case "${PART:-xml}" in
   xml)  # 100 Newton iterations in float32 rarely meet 1e-8: few steps
     timeout 200 $M --envs halfcheetah-safe --batches 4096 --steps 10 --repeats 1 \
-      --out $OUT/mjx_4096_xml_hc.json > $OUT/mjx.log 2>&1
+      --brax-samerobot-batches --out $OUT/mjx_4096_xml_hc.json > $OUT/mjx.log 2>&1
     timeout 340 $M --envs ant-safe --batches 4096 --steps 10 --repeats 1 \
-      --brax-own-batches --out $OUT/mjx_4096_xml_ant.json >> $OUT/mjx.log 2>&1 ;;
+      --brax-samerobot-batches --brax-own-batches --out $OUT/mjx_4096_xml_ant.json \
+      >> $OUT/mjx.log 2>&1 ;;
+  xmlhc-same)  # default-solver halfcheetah, then brax's env code on our models (fast)
+    timeout 200 $M --envs halfcheetah-safe --batches 4096 --steps 10 --repeats 1 \
+      --brax-samerobot-batches --out $OUT/mjx_4096_xml_hc.json > $OUT/mjx.log 2>&1
+    timeout 330 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 4096 --steps 50 \
+      --repeats 2 --brax-matched-batches --brax-own-batches \
+      --out $OUT/mjx_4096_samerobot.json >> $OUT/mjx.log 2>&1 ;;
   big)
     timeout 540 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 16384 --steps 20 \
-      --repeats 2 --brax-own-batches --out $OUT/mjx_16384_fast.json > $OUT/mjx.log 2>&1 ;;
+      --repeats 2 --brax-matched-batches --brax-own-batches 16384 \
+      --brax-samerobot-batches 16384 --out $OUT/mjx_16384_fast.json > $OUT/mjx.log 2>&1 ;;
   fetch)
     timeout 200 $M --envs fetch-reach-fingers --batches 1024 4096 --steps 20 --repeats 1 \
       --out $OUT/mjx_fetch_fingers.json > $OUT/mjx.log 2>&1

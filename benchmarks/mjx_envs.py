@@ -13,7 +13,12 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
   brax's robot differs from gymnasium's (its ant collides only 4 foot spheres with the floor,
   gymnasium's every capsule), so at ``--brax-raw-batches`` brax's raw ``mjx.step`` rate is
   recorded too and ``brax_matched_ratio_to_raw`` is brax's task overhead beside ours;
-* ``brax_own``: the same brax env with brax's own solver settings (at ``--brax-own-batches``).
+* ``brax_own``: the same brax env with brax's own solver settings (at ``--brax-own-batches``);
+* ``brax_samerobot``: brax's env code (its step, reward, observation, termination) stepping
+  OUR model -- gymnasium's robot with our solver options, loaded with ``brax.io.mjcf`` -- at
+  ``--brax-samerobot-batches``: the issue's "brax's env of the same robot at the same batch
+  and solver settings", so the physics are identical and only the task code differs (brax's
+  ``ant`` without ``use_contact_forces`` skips the ``cfrc_ext`` pass our contact cost needs).
   brax is optional (never a dependency of envs_jax).
 
 Compile time (first call) is reported separately from the steady state (best of
@@ -162,21 +167,33 @@ def _opt_name(v) -> str:
 
 
 def bench_brax(
-    peer: str, batch: int, steps: int, repeats: int, our_model=None, raw: bool = False
+    peer: str,
+    batch: int,
+    steps: int,
+    repeats: int,
+    our_model=None,
+    raw: bool = False,
+    our_mj_model=None,
 ) -> dict | None:
     """brax's own MJX env (optional); None if brax is not importable.
 
     With ``our_model`` brax's model takes our solver options (``MATCHED_OPTS``; keys
-    ``brax_matched_*``), else brax's own settings (``brax_own_*``). ``raw`` adds the raw
-    ``mjx.step`` rate of brax's model, so brax's task overhead can be read beside ours.
+    ``brax_matched_*``); with ``our_mj_model`` brax's env steps our whole model (gymnasium's
+    robot and our solver; keys ``brax_samerobot_*``); else brax's own settings
+    (``brax_own_*``). ``raw`` adds the raw ``mjx.step`` rate of brax's model, so brax's task
+    overhead can be read beside ours.
     """
     try:
         from brax import envs as brax_envs
+        from brax.io import mjcf
     except Exception:  # noqa: BLE001 - any import failure means "no peer"
         return None
     env = brax_envs.get_environment(peer, backend="mjx")
     tag = "brax_own"
-    if our_model is not None:
+    if our_mj_model is not None:
+        env.sys = mjcf.load_model(our_mj_model)
+        tag = "brax_samerobot"
+    elif our_model is not None:
         env.sys = matched_sys(env.sys, our_model)
         tag = "brax_matched"
     keys = jax.random.split(jax.random.key(0), batch)
@@ -217,11 +234,12 @@ def _brax_raw(env, states, batch: int, steps: int, repeats: int, tag: str) -> di
     }
 
 
-def envs_jax_model(name: str):
-    """The ``mjx.Model`` of one of our tasks (its solver options are copied onto brax's)."""
+def envs_jax_task(name: str):
+    """The ``MjxTask`` of one of our envs: ``.model`` (its solver options are copied onto
+    brax's) and ``.mj_model`` (stepped by brax's env code for the same-robot peer)."""
     import envs_jax
 
-    return envs_jax.make(name)[0].unwrapped.sim.model
+    return envs_jax.make(name)[0].unwrapped.sim
 
 
 def meta() -> dict:
@@ -247,8 +265,9 @@ def _g(r: dict, key: str, fmt: str = ".3g") -> str:
 def markdown(rows: list[dict]) -> str:
     lines = [
         "| env | batch | env steps/s | raw mjx.step / frame_skip | ratio | compile s "
-        "| brax, our solver | brax raw | brax ratio | brax, own solver |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| brax, our solver | brax raw | brax ratio | brax, own solver "
+        "| brax code, our model | ours / that |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -256,7 +275,9 @@ def markdown(rows: list[dict]) -> str:
             f"{_g(r, 'raw_env_steps_per_s')} | {_g(r, 'ratio_to_raw', '.2f')} | "
             f"{_g(r, 'compile_s', '.1f')} | {_g(r, 'brax_matched_env_steps_per_s')} | "
             f"{_g(r, 'brax_matched_raw_env_steps_per_s')} | "
-            f"{_g(r, 'brax_matched_ratio_to_raw', '.2f')} | {_g(r, 'brax_own_env_steps_per_s')} |"
+            f"{_g(r, 'brax_matched_ratio_to_raw', '.2f')} | {_g(r, 'brax_own_env_steps_per_s')} | "
+            f"{_g(r, 'brax_samerobot_env_steps_per_s')} | "
+            f"{_g(r, 'ours_vs_brax_samerobot', '.2f')} |"
         )
     return "\n".join(lines)
 
@@ -282,26 +303,56 @@ def main(argv: list[str] | None = None) -> None:
         default=[4096],
         help="batches at which brax's env also runs with brax's own solver settings",
     )
+    p.add_argument(
+        "--brax-matched-batches",
+        nargs="*",
+        type=int,
+        default=None,
+        help="batches at which brax's robot runs with our solver (default: every batch)",
+    )
+    p.add_argument(
+        "--brax-samerobot-batches",
+        nargs="*",
+        type=int,
+        default=[4096],
+        help="batches at which brax's env code steps our model (same robot, same solver)",
+    )
     p.add_argument("--tiny", action="store_true", help="CPU smoke: batch 4, 2 steps, 1 repeat")
     args = p.parse_args(argv)
     if args.tiny:
         args.batches, args.steps, args.repeats = [4], 2, 1
-        args.brax_raw_batches = args.brax_own_batches = [4]
+        args.brax_raw_batches = args.brax_own_batches = args.brax_samerobot_batches = [4]
+    if args.brax_matched_batches is None:
+        args.brax_matched_batches = args.batches
     rows = []
     for name in args.envs:
         peer = next((v for k, v in BRAX_PEER.items() if name.startswith(k)), None)
         for batch in args.batches:
             row = bench_env(name, batch, args.steps, args.repeats)
             if peer is not None:
-                model = envs_jax_model(name)
-                raw = batch in args.brax_raw_batches
-                row.update(bench_brax(peer, batch, args.steps, args.repeats, model, raw) or {})
-                if batch in args.brax_own_batches:
-                    row.update(bench_brax(peer, batch, args.steps, args.repeats) or {})
+                row.update(brax_peers(peer, envs_jax_task(name), batch, args))
+                if "brax_samerobot_env_steps_per_s" in row:  # same model: our raw is its raw
+                    same = row["brax_samerobot_env_steps_per_s"]
+                    row["brax_samerobot_ratio_to_raw"] = same / row["raw_env_steps_per_s"]
+                    row["ours_vs_brax_samerobot"] = row["env_steps_per_s"] / same
             print(json.dumps(row), flush=True)
             rows.append(row)
             _write(args.out, rows)  # after every row: a timed-out GPU job keeps what it measured
     print(markdown(rows))
+
+
+def brax_peers(peer: str, task, batch: int, args) -> dict:
+    """The brax columns of one row, for the peers asked for at this batch."""
+    out: dict = {}
+    bench = (peer, batch, args.steps, args.repeats)
+    if batch in args.brax_matched_batches:
+        raw = batch in args.brax_raw_batches
+        out.update(bench_brax(*bench, our_model=task.model, raw=raw) or {})
+    if batch in args.brax_samerobot_batches:
+        out.update(bench_brax(*bench, our_mj_model=task.mj_model) or {})
+    if batch in args.brax_own_batches:
+        out.update(bench_brax(*bench) or {})
+    return out
 
 
 def _write(path: str | None, rows: list[dict]) -> None:
