@@ -88,7 +88,7 @@ def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
         return jax.lax.scan(body, states, jax.random.split(key, steps))
 
     first, best = _time(run, states, jax.random.key(1), repeats=repeats)
-    raw = bench_raw(inner.sim, states.sim, batch, steps, repeats)
+    raw = bench_raw(inner.sim, mjx_data(states.sim), batch, steps, repeats)
     out = {
         "env": name,
         "batch": batch,
@@ -101,6 +101,11 @@ def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
     return out
 
 
+def mjx_data(sim_state):
+    """The ``mjx.Data`` inside a task's simulator state (fetch-reach pairs it with the goal)."""
+    return getattr(sim_state, "data", sim_state)
+
+
 def bench_raw(task, data, batch: int, steps: int, repeats: int) -> dict:
     """Raw ``mjx.step`` rate of our model from our reset states (:func:`raw_step_time`)."""
     lo, hi = task.ctrl_low, task.ctrl_high
@@ -109,9 +114,13 @@ def bench_raw(task, data, batch: int, steps: int, repeats: int) -> dict:
         "raw_compile_s": first - best,
         "raw_env_steps_per_s": batch * steps / best,
         "frame_skip": task.frame_skip,
-        "raw_baseline": RAW_BASELINE,
+        "raw_baseline": RAW_BASELINE + ("+mocap" if data.mocap_pos.shape[1] else ""),
     }
 
+
+#: Largest per-axis mocap displacement per env step in the raw baseline (m; fetch-reach's
+#: control law moves its mocap to ``gripper + 0.05 a`` with ``a`` in [-1, 1]).
+MOCAP_STEP = 0.05
 
 #: How the raw rates are taken (recorded in every row; see :func:`raw_step_time`).
 RAW_BASELINE = "reset_states_random_ctrl"
@@ -123,10 +132,13 @@ def raw_step_time(model, data, ctrl_low, ctrl_high, frame_skip: int, steps: int,
     Starts from ``data`` (the ``[batch]`` ``mjx.Data`` of the env's own reset states) and
     draws a uniform random control in ``[ctrl_low, ctrl_high]`` per env step, held for
     ``frame_skip`` substeps, so the physics sees the same kind of states and controls as
-    the env it is the limit of. (Until session 3 the raw runs stepped from the reset pose
-    with zero control -- ours from ``qpos0`` at rest: fine for a 1-iteration solver, but with
-    the CPU-MuJoCo solver's tolerance exit the vmapped solver loop, which runs until its
-    slowest env converges, then did fewer iterations than under the task's random actions.)
+    the env it is the limit of. Mocap bodies (fetch-reach's gripper target) move by a
+    uniform random step of at most ``MOCAP_STEP`` per axis and env step, as the task's
+    control law moves them (``gripper + 0.05 a``). (Until session 3 the raw runs stepped from
+    the reset pose with zero control -- ours from ``qpos0`` at rest: fine for a 1-iteration
+    solver, but with the CPU-MuJoCo solver's tolerance exit the vmapped solver loop, which runs
+    until its slowest env converges, then did fewer iterations than under the task's random
+    actions.)
     """
     from mujoco import mjx
 
@@ -139,7 +151,11 @@ def raw_step_time(model, data, ctrl_low, ctrl_high, frame_skip: int, steps: int,
             return jax.vmap(mjx.step, in_axes=(None, 0))(model, d), None
 
         def body(d, k):
-            d = d.replace(ctrl=jax.random.uniform(k, (batch, lo.shape[0]), jnp.float32, lo, hi))
+            kc, km = jax.random.split(k)
+            d = d.replace(ctrl=jax.random.uniform(kc, (batch, lo.shape[0]), jnp.float32, lo, hi))
+            if d.mocap_pos.shape[1]:
+                u = jax.random.uniform(km, d.mocap_pos.shape, jnp.float32, -1.0, 1.0)
+                d = d.replace(mocap_pos=d.mocap_pos + MOCAP_STEP * u)
             return jax.lax.scan(substep, d, None, length=frame_skip)[0], None
 
         return jax.lax.scan(body, d, jax.random.split(key, steps))[0].qpos.sum()
