@@ -6,6 +6,7 @@
 #   PART=xmlhc-same ...                          # halfcheetah of xml; brax code on our models
 #   PART=big bash benchmarks/gpu_mjx_envs.sh     # 16384 envs, fast solver
 #   PART=fetch bash benchmarks/gpu_mjx_envs.sh   # fetch-reach-fingers 1024/4096, fetch-reach 4096
+#   PART=prio ...                                # fetch-fingers, brax code on our models, fetch
 #   PART=fast bash benchmarks/gpu_mjx_envs.sh    # fast solver at 4096 (measured in session 3)
 # Measured on an H200 (session 3): a halfcheetah row with all peers takes ~100 s with
 # imports, an ant row ~170 s (RK4: 34-42 s per MJX program compile); fetch-reach did not
@@ -38,6 +39,14 @@ case "${PART:-xml}" in
     timeout 200 $M --envs fetch-reach-fingers --batches 1024 4096 --steps 20 --repeats 1 \
       --out $OUT/mjx_fetch_fingers.json > $OUT/mjx.log 2>&1
     timeout 340 $M --envs fetch-reach --batches 4096 --steps 20 --repeats 1 \
+      --out $OUT/mjx_fetch.json >> $OUT/mjx.log 2>&1 ;;
+  prio)  # one call when device time is short: fetch fingers, same-robot brax, fetch default
+    timeout 150 $M --envs fetch-reach-fingers --batches 4096 --steps 20 --repeats 1 \
+      --out $OUT/mjx_fetch_fingers.json > $OUT/mjx.log 2>&1
+    timeout 200 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 4096 --steps 50 \
+      --repeats 2 --brax-matched-batches --brax-own-batches \
+      --out $OUT/mjx_4096_samerobot.json >> $OUT/mjx.log 2>&1
+    timeout 220 $M --envs fetch-reach --batches 4096 --steps 20 --repeats 1 \
       --out $OUT/mjx_fetch.json >> $OUT/mjx.log 2>&1 ;;
   fast)
     timeout 300 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 4096 --steps 50 \
