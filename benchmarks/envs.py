@@ -12,6 +12,10 @@ previous call's env states, timed with ``block_until_ready``.
 
 Writes JSON (device, versions, precision, config, one row per env x batch) and prints a
 Markdown table of env steps/s (rows: envs, columns: batch sizes).
+
+``all`` leaves out the MJX tasks (any of them can still be named in ``--envs``): their
+benchmark is :mod:`benchmarks.mjx_envs`, which times each one beside the raw ``mjx.step``
+rate of the same model and brax's MJX envs (issue 5).
 """
 
 from __future__ import annotations
