@@ -5,8 +5,12 @@
 >>> state = env.reset(jax.random.key(0), params)
 """
 
-from envs_jax.base import Box, Discrete, Env, EnvState
-from envs_jax.registry import make, names, register
+from envs_jax import xla_cpu
+
+xla_cpu.apply()  # before any computation: XLA reads XLA_FLAGS when it creates its CPU client
+
+from envs_jax.base import Box, Discrete, Env, EnvState  # noqa: E402
+from envs_jax.registry import make, names, register  # noqa: E402
 
 __all__ = ["Box", "Discrete", "Env", "EnvState", "make", "make_gymnasium", "names", "register"]
 

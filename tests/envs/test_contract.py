@@ -205,8 +205,10 @@ def test_jit_vmap_over_1024_envs_matches_single(h):
     """MJX envs run this check in a fresh process, retried on a timeout: on XLA:CPU
     (jaxlib 0.10.2, 2 cores) the batched LAPACK Cholesky of MJX's solver sometimes blocks
     forever (``lapack_spotrf_ffi`` -> ``ParallelBatchMap`` -> ``BlockingCounter::Wait``,
-    seen with gdb in this test; README "Known problems"). A hang is the library's, not an
-    assertion failure, so it is retried; an assertion failure in the subprocess fails."""
+    seen with gdb in this test; README "Known problems"). ``envs_jax.xla_cpu`` now avoids
+    that block with an XLA flag (regression test: ``test_xla_cpu.py``); this guard stays as a
+    safety net. A hang is the library's, not an assertion failure, so it is retried; an
+    assertion failure in the subprocess fails."""
     if not getattr(h.default_env.unwrapped, "costly_reset", False):
         check_vmap_matches_single(h)
         return
