@@ -31,6 +31,7 @@ print("done")
 
 
 def test_apply_adds_the_flag_once(monkeypatch):
+    monkeypatch.setattr(xla_cpu, "_backends_exist", lambda: False)
     monkeypatch.delenv(xla_cpu.OPT_OUT, raising=False)
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     assert xla_cpu.apply() and xla_cpu.apply()
@@ -48,6 +49,14 @@ def test_users_own_setting_and_opt_out_are_kept(monkeypatch):
     monkeypatch.setenv(xla_cpu.OPT_OUT, "1")
     monkeypatch.setenv("XLA_FLAGS", "")
     assert not xla_cpu.apply() and os.environ["XLA_FLAGS"] == ""
+
+
+def test_apply_warns_if_the_cpu_backend_already_exists(monkeypatch):
+    monkeypatch.setattr(xla_cpu, "_backends_exist", lambda: True)
+    monkeypatch.delenv(xla_cpu.OPT_OUT, raising=False)
+    monkeypatch.setenv("XLA_FLAGS", "")
+    with pytest.warns(RuntimeWarning, match="does not take effect"):
+        assert xla_cpu.apply()
 
 
 def test_importing_envs_jax_sets_the_flag_in_a_fresh_process():
