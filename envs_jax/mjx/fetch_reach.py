@@ -45,7 +45,8 @@ the action ``a`` in ``[-1, 1]^4`` (plus ``params.disturbance`` and Gaussian
 actions) moves the mocap body to ``gripper_link.xpos + 0.05 a[:3]`` with quaternion
 ``gripper_link.xquat + (1, 0, 1, 0)`` (normalised by MuJoCo); ``a[3]`` (gripper) is
 ignored because the gripper is blocked: after the substeps both finger joints are set to 0
-and ``mjx.forward`` is called (``_step_callback``).
+and ``mj_forward`` is called (``_step_callback``); we recompute only the positions and
+velocities that forward pass feeds into the task (``refresh_kinematics``).
 
 Initial state: gymnasium-robotics' ``_env_setup`` run once on the host with CPU MuJoCo
 (slides at 0.4049, 0.48, 0; mocap 0.2 m above the start; 10 x 20 substeps). Reset
@@ -141,6 +142,24 @@ def env_setup(m: Any) -> Any:
     for _ in range(10):
         mujoco.mj_step(m, d, nstep=N_SUBSTEPS)
     return d
+
+
+def refresh_kinematics(model: Any, data: Any) -> Any:
+    """What gymnasium-robotics' ``mj_forward`` after the finger reset feeds into the task:
+    positions (``kinematics``, ``com_pos``) and body velocities (``com_vel``) at the new qpos.
+
+    The rest of ``mj_forward`` (collision, constraint solve, accelerations) is left out: the
+    observation, reward and cost read only positions and velocities, and the next
+    ``mj_step`` recomputes all of it from (qpos, qvel, ctrl, mocap, ``qacc_warmstart``) --
+    ``mj_forward`` does not write ``qacc_warmstart``, only ``mj_step``'s advance does -- so the
+    trajectory is the same. It keeps one constraint solve (and, with contacts, one collision
+    pass) out of the step program: ``contacts``/``qacc``/``efc_*`` in the returned data are
+    those of the last substep, before the finger reset.
+    """
+    from mujoco import mjx
+
+    data = mjx.kinematics(model, data)
+    return mjx.com_vel(model, mjx.com_pos(model, data))
 
 
 class FetchSim(NamedTuple):
@@ -242,14 +261,13 @@ class FetchReach:
 
     def apply_action(self, data, a: jax.Array):
         """Mocap control law + substeps + blocked gripper (module docstring)."""
-        from mujoco import mjx
 
         pos = data.xpos[self.gripper_link] + POS_SCALE * a[:3]
         quat = data.xquat[self.gripper_link] + f32(GRIPPER_QUAT_DELTA)
         data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])
         data = self.sim.physics(data, jnp.zeros(0, jnp.float32))
         data = data.replace(qpos=data.qpos.at[self.finger_q].set(0.0))
-        return mjx.forward(self.sim.model, data)
+        return refresh_kinematics(self.sim.model, data)
 
     def step(self, key, state: EnvState, action, params: FetchReachParams) -> EnvState:
         action = check_action(action, self.action_size, self.name)

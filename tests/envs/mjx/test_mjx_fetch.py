@@ -269,3 +269,29 @@ def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table():
     assert contacts > 0 and free.grip[2] < 0.45  # the fingers were on the table
     assert max(one_step) < ONE_STEP_M
     assert max(drift) < FREE_DRIFT_M
+
+
+def test_refresh_kinematics_gives_what_mj_forward_gives_the_task():
+    """After the finger reset the step recomputes only positions and velocities instead of a
+    whole ``mjx.forward``; the fields the task reads are those of ``mjx.forward``."""
+    from mujoco import mjx
+
+    env = fetch_reach.FetchReach(contacts="fingers")
+    sim = env.sim
+    data = env.reset(jax.random.key(0), env.default_params()).sim.data
+    rng = np.random.default_rng(0)
+    data = data.replace(  # a moving arm away from the stored start state
+        qpos=data.qpos + 0.05 * rng.standard_normal(data.qpos.shape).astype(np.float32),
+        qvel=0.5 * rng.standard_normal(data.qvel.shape).astype(np.float32),
+    )
+    full, fast = jax.jit(
+        lambda d: (mjx.forward(sim.model, d), fetch_reach.refresh_kinematics(sim.model, d))
+    )(data)
+    for field in ("xpos", "xquat", "site_xpos", "subtree_com", "cvel"):
+        np.testing.assert_allclose(
+            np.asarray(getattr(fast, field)), np.asarray(getattr(full, field)), atol=1e-6
+        )
+    goal = np.zeros(3, np.float32)
+    np.testing.assert_allclose(
+        np.asarray(env._obs(fast, goal)), np.asarray(env._obs(full, goal)), atol=1e-6
+    )
