@@ -11,6 +11,8 @@ off through ``XLA_FLAGS``, which XLA reads when it creates its CPU client: impor
 ``envs_jax`` calls it, before any computation. The flag touches only XLA:CPU's instruction
 schedule (numbers are unchanged, see the test) and never GPU programs.
 
+The option exists in jaxlib 0.10.2 and 0.11.2 (checked in their ``libjax_common.so``); XLA
+aborts on unknown ``XLA_FLAGS``, so a jaxlib that drops it needs this module updated.
 ``LYAJAX_KEEP_XLA_FLAGS=1`` leaves ``XLA_FLAGS`` alone; an explicit
 ``--xla_cpu_enable_concurrency_optimized_scheduler=...`` in ``XLA_FLAGS`` always wins.
 """
