@@ -305,34 +305,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--batches", nargs="+", type=int, default=[1024, 4096, 16384])
     p.add_argument("--steps", type=int, default=100, help="env steps per timed scan")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument(
-        "--brax-raw-batches",
-        nargs="*",
-        type=int,
-        default=[4096],
-        help="batches at which brax's model also gets its raw mjx.step rate",
-    )
-    p.add_argument(
-        "--brax-own-batches",
-        nargs="*",
-        type=int,
-        default=[4096],
-        help="batches at which brax's env also runs with brax's own solver settings",
-    )
-    p.add_argument(
-        "--brax-matched-batches",
-        nargs="*",
-        type=int,
-        default=None,
-        help="batches at which brax's robot runs with our solver (default: every batch)",
-    )
-    p.add_argument(
-        "--brax-samerobot-batches",
-        nargs="*",
-        type=int,
-        default=[4096],
-        help="batches at which brax's env code steps our model (same robot, same solver)",
-    )
+    for peer, default, what in (
+        ("raw", [4096], "brax's model also gets its raw mjx.step rate"),
+        ("own", [4096], "brax's env also runs with brax's own solver settings"),
+        ("matched", None, "brax's robot runs with our solver (default: every batch)"),
+        ("samerobot", [4096], "brax's env code steps our model (same robot, same solver)"),
+    ):
+        p.add_argument(
+            f"--brax-{peer}-batches",
+            nargs="*",
+            type=int,
+            default=default,
+            help=f"batches at which {what}",
+        )
     p.add_argument("--tiny", action="store_true", help="CPU smoke: batch 4, 2 steps, 1 repeat")
     args = p.parse_args(argv)
     if args.tiny:
@@ -346,26 +331,27 @@ def main(argv: list[str] | None = None) -> None:
         for batch in args.batches:
             row = bench_env(name, batch, args.steps, args.repeats)
             if peer is not None:
-                row.update(brax_peers(peer, envs_jax_task(name), batch, args))
-                if "brax_samerobot_env_steps_per_s" in row:  # same model: our raw is its raw
-                    same = row["brax_samerobot_env_steps_per_s"]
-                    row["brax_samerobot_ratio_to_raw"] = same / row["raw_env_steps_per_s"]
-                    row["ours_vs_brax_samerobot"] = row["env_steps_per_s"] / same
+                row.update(brax_peers(peer, envs_jax_task(name), row, args))
             print(json.dumps(row), flush=True)
             rows.append(row)
             _write(args.out, rows)  # after every row: a timed-out GPU job keeps what it measured
     print(markdown(rows))
 
 
-def brax_peers(peer: str, task, batch: int, args) -> dict:
-    """The brax columns of one row, for the peers asked for at this batch."""
+def brax_peers(peer: str, task, row: dict, args) -> dict:
+    """The brax columns of our ``row``, for the peers asked for at its batch."""
     out: dict = {}
+    batch = row["batch"]
     bench = (peer, batch, args.steps, args.repeats)
     if batch in args.brax_matched_batches:
         raw = batch in args.brax_raw_batches
         out.update(bench_brax(*bench, our_model=task.model, raw=raw) or {})
     if batch in args.brax_samerobot_batches:
         out.update(bench_brax(*bench, our_mj_model=task.mj_model) or {})
+        same = out.get("brax_samerobot_env_steps_per_s")
+        if same:  # the same model: our raw rate is its raw rate
+            out["brax_samerobot_ratio_to_raw"] = same / row["raw_env_steps_per_s"]
+            out["ours_vs_brax_samerobot"] = row["env_steps_per_s"] / same
     if batch in args.brax_own_batches:
         out.update(bench_brax(*bench) or {})
     return out

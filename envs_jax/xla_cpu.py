@@ -5,8 +5,8 @@ same time -- e.g. the batched Cholesky of MJX's constraint solver, vmapped over 
 reset and in the step of one program -- sometimes blocks forever: both calls wait in
 ``ParallelBatchMap`` -> ``absl::BlockingCounter::Wait`` while every intra-op worker sleeps
 (gdb, session 4). A 1024-env reset + step of ``halfcheetah-safe-fast`` repeated in a loop
-hung within 20 s in 4 of 4 runs; with XLA's concurrency-optimized scheduler off it ran
-1 000+ iterations (100 s) in 3 of 3 runs without a hang. So :func:`apply` turns that scheduler
+hung within 20 s in 7 of 7 runs; with XLA's concurrency-optimized scheduler off it ran
+40-100 s (300-880 iterations) in 8 of 8 runs without a hang. So :func:`apply` turns that scheduler
 off through ``XLA_FLAGS``, which XLA reads when it creates its CPU client: importing
 ``envs_jax`` calls it, before any computation. The flag touches only XLA:CPU's instruction
 schedule (numbers are unchanged, see the test) and never GPU programs.
@@ -41,7 +41,7 @@ def apply() -> bool:
     if OPTION in flags:
         return True
     os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
-    if _backends_exist():
+    if _cpu_backend_exists():
         warnings.warn(
             f"envs_jax: JAX's backends were created before envs_jax was imported, so "
             f"{FLAG} (which avoids an XLA:CPU hang of batched LAPACK calls, e.g. vmapped "
@@ -53,7 +53,7 @@ def apply() -> bool:
     return True
 
 
-def _backends_exist() -> bool:
+def _cpu_backend_exists() -> bool:
     """Whether JAX already created its backends and computes on the CPU."""
     try:
         from jax._src import xla_bridge

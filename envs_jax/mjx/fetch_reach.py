@@ -261,7 +261,6 @@ class FetchReach:
 
     def apply_action(self, data, a: jax.Array):
         """Mocap control law + substeps + blocked gripper (module docstring)."""
-
         pos = data.xpos[self.gripper_link] + POS_SCALE * a[:3]
         quat = data.xquat[self.gripper_link] + f32(GRIPPER_QUAT_DELTA)
         data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])

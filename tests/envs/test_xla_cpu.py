@@ -31,7 +31,7 @@ print("done")
 
 
 def test_apply_adds_the_flag_once(monkeypatch):
-    monkeypatch.setattr(xla_cpu, "_backends_exist", lambda: False)
+    monkeypatch.setattr(xla_cpu, "_cpu_backend_exists", lambda: False)
     monkeypatch.delenv(xla_cpu.OPT_OUT, raising=False)
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     assert xla_cpu.apply() and xla_cpu.apply()
@@ -52,7 +52,7 @@ def test_users_own_setting_and_opt_out_are_kept(monkeypatch):
 
 
 def test_apply_warns_if_the_cpu_backend_already_exists(monkeypatch):
-    monkeypatch.setattr(xla_cpu, "_backends_exist", lambda: True)
+    monkeypatch.setattr(xla_cpu, "_cpu_backend_exists", lambda: True)
     monkeypatch.delenv(xla_cpu.OPT_OUT, raising=False)
     monkeypatch.setenv("XLA_FLAGS", "")
     with pytest.warns(RuntimeWarning, match="does not take effect"):
