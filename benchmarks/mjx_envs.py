@@ -21,21 +21,30 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
   ``ant`` without ``use_contact_forces`` skips the ``cfrc_ext`` pass our contact cost needs).
   brax is optional (never a dependency of envs_jax).
 
-Compile time (first call) is reported separately from the steady state (best of
-``--repeats``). Run on the GPU as ``python -m benchmarks.mjx_envs --out
-benchmarks/results/mjx_envs.json``; ``--tiny`` is a CPU smoke run. The JSON is rewritten after
-every row, so a job killed by a time limit keeps the rows it finished; ``fetch-reach`` comes
-last because its MJX programs (16 convex mesh geoms in contact with floor and table) take
-minutes to compile (5.6 CPU-minutes for reset + step on the 2-core CPU; GPU not measured yet). Set
-``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` field.
+Compile time (ahead of time: tracing + XLA compile; until session 4 it was the first call
+minus the best) is reported separately from the steady state (best of ``--repeats`` after a
+warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one GPU: they
+compile in parallel and take turns (``flock``) for every run on the device, so no timed
+section overlaps another process's GPU work. Progress (build, reset, step and raw phases)
+goes to stderr; a row's own columns are written before its raw baseline is timed.
+
+Run on the GPU as ``python -m benchmarks.mjx_envs --out benchmarks/results/mjx_envs.json``;
+``--tiny`` is a CPU smoke run. The JSON is rewritten after every row, so a job killed by a
+time limit keeps the rows it finished; ``fetch-reach`` comes last because its MJX programs
+(16 convex mesh geoms in contact with floor and table) take minutes to compile (5.6
+CPU-minutes for reset + step on the 2-core CPU before session 4's kinematics-only refresh).
+Set ``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` field.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import os
 import platform
+import sys
 import time
 
 import jax
@@ -54,27 +63,73 @@ DEFAULT_ENVS = (
 BRAX_PEER = {"halfcheetah": "halfcheetah", "ant": "ant"}
 
 
+#: ``--gpu-lock``: a file locked around every section that runs on the device, so that
+#: several benchmark processes on one GPU compile side by side (XLA compiles on the host)
+#: while only one at a time runs and is timed.
+GPU_LOCK: str | None = None
+
+
+@contextlib.contextmanager
+def gpu_turn():
+    """Hold ``GPU_LOCK`` (``flock``) for the block; a no-op without one."""
+    if GPU_LOCK is None:
+        yield
+        return
+    with open(GPU_LOCK, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def _time(fn, *args, repeats: int) -> tuple[float, float]:
-    """(compile+first-run seconds, best steady-state seconds) of ``fn(*args)``."""
+    """(compile seconds, best steady-state seconds) of the jitted ``fn(*args)``.
+
+    Compiles ahead of time (``lower(...).compile()``: tracing + XLA, outside the GPU lock),
+    then, holding the lock, runs once to warm up and ``repeats`` times under the clock."""
     t0 = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    first = time.perf_counter() - t0
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
-    return first, best
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    with gpu_turn():
+        jax.block_until_ready(compiled(*args))
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(*args))
+            best = min(best, time.perf_counter() - t0)
+    return compile_s, best
 
 
-def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
-    """Our env: vmapped reset once, then a scan of ``steps`` vmapped steps."""
+def _reset(reset, *args):
+    """Compile ``reset`` (outside the lock), run it once holding the lock: (states, seconds)."""
+    t0 = time.perf_counter()
+    compiled = jax.jit(reset).lower(*args).compile()
+    with gpu_turn():
+        states = jax.block_until_ready(compiled(*args))
+    return states, time.perf_counter() - t0
+
+
+def _phase(what: str, t0: float) -> None:
+    """Progress line on stderr: how long ``what`` took since ``t0`` (GPU logs show where
+    a row's time goes when its process is killed before the row is printed)."""
+    print(f"# {what}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+
+
+def bench_env(name: str, batch: int, steps: int, repeats: int, partial=None) -> dict:
+    """Our env: vmapped reset once, then a scan of ``steps`` vmapped steps.
+
+    ``partial(row)``, if given, receives our columns before the raw baseline is timed (a
+    job killed during the raw compile keeps them)."""
     import envs_jax
 
+    t0 = time.perf_counter()
     env, params = envs_jax.make(name)
     inner = env.unwrapped
+    _phase(f"{name} build", t0)
     keys = jax.random.split(jax.random.key(0), batch)
-    states = jax.jit(jax.vmap(inner.reset, in_axes=(0, None)))(keys, params)
+    states, reset_s = _reset(jax.vmap(inner.reset, in_axes=(0, None)), keys, params)
+    print(f"# {name} {batch} reset compile+run: {reset_s:.1f} s", file=sys.stderr, flush=True)
 
     @jax.jit
     def run(states, key):
@@ -87,17 +142,22 @@ def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict:
 
         return jax.lax.scan(body, states, jax.random.split(key, steps))
 
-    first, best = _time(run, states, jax.random.key(1), repeats=repeats)
-    raw = bench_raw(inner.sim, mjx_data(states.sim), batch, steps, repeats)
+    compile_s, best = _time(run, states, jax.random.key(1), repeats=repeats)
     out = {
         "env": name,
         "batch": batch,
         "steps": steps,
-        "compile_s": first - best,
+        "compile_s": compile_s,
+        "reset_compile_run_s": reset_s,
         "env_steps_per_s": batch * steps / best,
-        **raw,
     }
-    out["ratio_to_raw"] = out["env_steps_per_s"] / raw["raw_env_steps_per_s"]
+    print(f"# {name} {batch} step: compile {compile_s:.1f} s", file=sys.stderr, flush=True)
+    if partial is not None:
+        partial(out)
+    t0 = time.perf_counter()
+    out.update(bench_raw(inner.sim, mjx_data(states.sim), batch, steps, repeats))
+    _phase(f"{name} {batch} raw", t0)
+    out["ratio_to_raw"] = out["env_steps_per_s"] / out["raw_env_steps_per_s"]
     return out
 
 
@@ -109,9 +169,9 @@ def mjx_data(sim_state):
 def bench_raw(task, data, batch: int, steps: int, repeats: int) -> dict:
     """Raw ``mjx.step`` rate of our model from our reset states (:func:`raw_step_time`)."""
     lo, hi = task.ctrl_low, task.ctrl_high
-    first, best = raw_step_time(task.model, data, lo, hi, task.frame_skip, steps, repeats)
+    compile_s, best = raw_step_time(task.model, data, lo, hi, task.frame_skip, steps, repeats)
     return {
-        "raw_compile_s": first - best,
+        "raw_compile_s": compile_s,
         "raw_env_steps_per_s": batch * steps / best,
         "frame_skip": task.frame_skip,
         "raw_baseline": RAW_BASELINE + ("+mocap" if data.mocap_pos.shape[1] else ""),
@@ -127,7 +187,7 @@ RAW_BASELINE = "reset_states_random_ctrl"
 
 
 def raw_step_time(model, data, ctrl_low, ctrl_high, frame_skip: int, steps: int, repeats: int):
-    """Time ``steps * frame_skip`` vmapped ``mjx.step`` calls: ``(first, best)`` seconds.
+    """Time ``steps * frame_skip`` vmapped ``mjx.step`` calls: ``(compile, best)`` seconds.
 
     Starts from ``data`` (the ``[batch]`` ``mjx.Data`` of the env's own reset states) and
     draws a uniform random control in ``[ctrl_low, ctrl_high]`` per env step, held for
@@ -213,7 +273,7 @@ def bench_brax(
         env.sys = matched_sys(env.sys, our_model)
         tag = "brax_matched"
     keys = jax.random.split(jax.random.key(0), batch)
-    states = jax.jit(jax.vmap(env.reset))(keys)
+    states, _ = _reset(jax.vmap(env.reset), keys)
 
     @jax.jit
     def run(states, key):
@@ -224,11 +284,11 @@ def bench_brax(
 
         return jax.lax.scan(body, states, jax.random.split(key, steps))
 
-    first, best = _time(run, states, jax.random.key(1), repeats=repeats)
+    compile_s, best = _time(run, states, jax.random.key(1), repeats=repeats)
     out = {
         f"{tag}_env": peer,
         f"{tag}_solver": {k: _opt_name(getattr(env.sys.opt, k)) for k in MATCHED_OPTS},
-        f"{tag}_compile_s": first - best,
+        f"{tag}_compile_s": compile_s,
         f"{tag}_env_steps_per_s": batch * steps / best,
     }
     if raw:
@@ -319,7 +379,14 @@ def main(argv: list[str] | None = None) -> None:
             help=f"batches at which {what}",
         )
     p.add_argument("--tiny", action="store_true", help="CPU smoke: batch 4, 2 steps, 1 repeat")
+    p.add_argument(
+        "--gpu-lock",
+        default=None,
+        help="file to lock around device runs, for several benchmark processes on one GPU",
+    )
     args = p.parse_args(argv)
+    global GPU_LOCK
+    GPU_LOCK = args.gpu_lock
     if args.tiny:
         args.batches, args.steps, args.repeats = [4], 2, 1
         args.brax_raw_batches = args.brax_own_batches = args.brax_samerobot_batches = [4]
@@ -329,7 +396,13 @@ def main(argv: list[str] | None = None) -> None:
     for name in args.envs:
         peer = next((v for k, v in BRAX_PEER.items() if name.startswith(k)), None)
         for batch in args.batches:
-            row = bench_env(name, batch, args.steps, args.repeats)
+            row = bench_env(
+                name,
+                batch,
+                args.steps,
+                args.repeats,
+                partial=lambda r: _write(args.out, [*rows, r]),
+            )
             if peer is not None:
                 row.update(brax_peers(peer, envs_jax_task(name), row, args))
             print(json.dumps(row), flush=True)
