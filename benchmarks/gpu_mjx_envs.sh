@@ -13,7 +13,7 @@
 #   PART=par1 / par2 ...                         # three processes side by side (--gpu-lock)
 # The par parts run three benchmark processes at once: they compile in parallel on the host's
 # cores and take turns on the GPU (benchmarks.mjx_envs --gpu-lock), so a call's compile-bound
-# rows overlap; each process gets 30 % of the GPU memory. JAX_LOG_COMPILES=1 puts every
+# rows overlap; each process gets its share of the GPU memory. JAX_LOG_COMPILES=1 puts every
 # program's compile time in the logs.
 # Measured on an H200 (session 3): a halfcheetah row with all peers takes ~100 s with
 # imports, an ant row ~170 s (RK4: 34-42 s per MJX program compile); fetch-reach did not
@@ -28,9 +28,9 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee $OUT/gpu.txt
 M="python3 -m benchmarks.mjx_envs"
 L="--gpu-lock /tmp/gpu.lock"
-par() {  # par LOG CMD...: one side-by-side benchmark process, its log under $OUT
-  local log=$1; shift
-  (JAX_LOG_COMPILES=1 XLA_PYTHON_CLIENT_MEM_FRACTION=0.3 "$@" > "$OUT/$log" 2>&1) &
+par() {  # par LOG MEM_FRACTION CMD...: one side-by-side benchmark process, log under $OUT
+  local log=$1 frac=$2; shift 2
+  (JAX_LOG_COMPILES=1 XLA_PYTHON_CLIENT_MEM_FRACTION=$frac "$@" > "$OUT/$log" 2>&1) &
 }
 case "${PART:-xml}" in
   xml)  # 100 Newton iterations in float32 rarely meet 1e-8: few steps
@@ -70,26 +70,31 @@ case "${PART:-xml}" in
     timeout 220 $M --envs fetch-reach --batches 4096 --steps 20 --repeats 1 \
       --out $OUT/mjx_fetch.json >> $OUT/mjx.log 2>&1 ;;
   par1)  # fetch both variants at 4096; Ant and default-solver HalfCheetah on brax's code
-    par fetchf.log timeout 560 $M $L --envs fetch-reach-fingers --batches 4096 --steps 20 \
+    par fetchf.log 0.3 timeout 560 $M $L --envs fetch-reach-fingers --batches 4096 --steps 20 \
       --repeats 1 --out $OUT/mjx_fetch_fingers_4096.json
-    par fetch.log timeout 560 $M $L --envs fetch-reach --batches 4096 --steps 20 \
+    par fetch.log 0.3 timeout 560 $M $L --envs fetch-reach --batches 4096 --steps 20 \
       --repeats 1 --out $OUT/mjx_fetch_4096.json
-    par same.log bash -c "timeout 330 $M $L --envs ant-safe-fast --batches 4096 --steps 50 \
+    par same.log 0.3 bash -c "timeout 330 $M $L --envs ant-safe-fast --batches 4096 --steps 50 \
       --repeats 2 --brax-matched-batches --brax-own-batches --out $OUT/mjx_ant_same.json; \
       timeout 220 $M $L --envs halfcheetah-safe --batches 4096 --steps 10 --repeats 1 \
       --brax-samerobot-batches 4096 --out $OUT/mjx_hc_xml.json"
     wait
     cd $OUT && cat fetchf.log fetch.log same.log > mjx.log && rm fetchf.log fetch.log same.log ;;
-  par2)  # 16384 envs; default-solver Ant; fetch-reach-fingers at 1024
-    par big.log timeout 560 $M $L --envs halfcheetah-safe-fast ant-safe-fast --batches 16384 \
-      --steps 20 --repeats 2 --brax-matched-batches --brax-own-batches 16384 \
+  par2)  # 16384 envs; default-solver Ant; both fetch variants at 1024 (session 5's par1:
+    # fetch-reach at 4096 needs a 59.6 GiB intermediate in its mesh collision, more than a
+    # 30 % share of the card; at 1024 about a quarter of that)
+    par big.log 0.2 timeout 560 $M $L --envs halfcheetah-safe-fast ant-safe-fast \
+      --batches 16384 --steps 20 --repeats 2 --brax-matched-batches --brax-own-batches 16384 \
       --brax-samerobot-batches 16384 --out $OUT/mjx_16384_fast.json
-    par antxml.log timeout 560 $M $L --envs ant-safe --batches 4096 --steps 10 --repeats 1 \
-      --brax-samerobot-batches 4096 --out $OUT/mjx_ant_xml.json
-    par fetch1k.log timeout 560 $M $L --envs fetch-reach-fingers fetch-reach --batches 1024 \
-      --steps 20 --repeats 1 --out $OUT/mjx_fetch_1024.json
+    par antxml.log 0.1 timeout 560 $M $L --envs ant-safe --batches 4096 --steps 10 \
+      --repeats 1 --brax-samerobot-batches 4096 --out $OUT/mjx_ant_xml.json
+    par fetchf1k.log 0.1 timeout 560 $M $L --envs fetch-reach-fingers --batches 1024 \
+      --steps 20 --repeats 1 --out $OUT/mjx_fetch_fingers_1024.json
+    par fetch1k.log 0.55 timeout 560 $M $L --envs fetch-reach --batches 1024 --steps 20 \
+      --repeats 1 --out $OUT/mjx_fetch_1024.json
     wait
-    cd $OUT && cat big.log antxml.log fetch1k.log > mjx.log && rm big.log antxml.log fetch1k.log ;;
+    cd $OUT && cat big.log antxml.log fetchf1k.log fetch1k.log > mjx.log && \
+      rm big.log antxml.log fetchf1k.log fetch1k.log ;;
   fast)
     timeout 300 $M --envs halfcheetah-safe-fast ant-safe-fast --batches 4096 --steps 50 \
       --repeats 2 --out $OUT/mjx_4096_fast.json > $OUT/mjx.log 2>&1 ;;
