@@ -82,16 +82,21 @@ case "${PART:-xml}" in
     cd $OUT && cat fetchf.log fetch.log same.log > mjx.log && rm fetchf.log fetch.log same.log ;;
   par2)  # 16384 envs; default-solver Ant; both fetch variants at 1024 (session 5's par1:
     # fetch-reach at 4096 needs a 59.6 GiB intermediate in its mesh collision, more than a
-    # 30 % share of the card; at 1024 about a quarter of that)
+    # 30 % share of the card; at 1024 about a quarter of that; 4096 is tried again with 55 %,
+    # which is enough only on an H200); a halfcheetah-safe-fast 4096 row as the control
+    # against the single-process rows (timed while the other processes compile)
     par big.log 0.2 timeout 560 $M $L --envs halfcheetah-safe-fast ant-safe-fast \
       --batches 16384 --steps 20 --repeats 2 --brax-matched-batches --brax-own-batches 16384 \
       --brax-samerobot-batches 16384 --out $OUT/mjx_16384_fast.json
-    par antxml.log 0.1 timeout 560 $M $L --envs ant-safe --batches 4096 --steps 10 \
-      --repeats 1 --brax-samerobot-batches 4096 --out $OUT/mjx_ant_xml.json
+    par antxml.log 0.1 bash -c "timeout 420 $M $L --envs ant-safe --batches 4096 --steps 10 \
+      --repeats 1 --brax-samerobot-batches 4096 --out $OUT/mjx_ant_xml.json; \
+      timeout 130 $M $L --envs halfcheetah-safe-fast --batches 4096 --steps 50 --repeats 2 \
+      --brax-matched-batches --brax-samerobot-batches --out $OUT/mjx_control.json"
     par fetchf1k.log 0.1 timeout 560 $M $L --envs fetch-reach-fingers --batches 1024 \
       --steps 20 --repeats 1 --out $OUT/mjx_fetch_fingers_1024.json
-    par fetch1k.log 0.55 timeout 560 $M $L --envs fetch-reach --batches 1024 --steps 20 \
-      --repeats 1 --out $OUT/mjx_fetch_1024.json
+    par fetch1k.log 0.55 bash -c "timeout 300 $M $L --envs fetch-reach --batches 1024 \
+      --steps 20 --repeats 1 --out $OUT/mjx_fetch_1024.json; timeout 250 $M $L --envs \
+      fetch-reach --batches 4096 --steps 20 --repeats 1 --out $OUT/mjx_fetch_4096.json"
     wait
     cd $OUT && cat big.log antxml.log fetchf1k.log fetch1k.log > mjx.log && \
       rm big.log antxml.log fetchf1k.log fetch1k.log ;;
