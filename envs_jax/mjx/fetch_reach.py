@@ -30,7 +30,12 @@ contacts only between the fingers and the table, plus rare robot self-contacts, 
 default drops too (``test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes``).
 Pressed onto the table, its grip follows CPU MuJoCo within 1.3 mm per re-synced step and
 7 mm in a 20-step free run (``test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table``).
-Its compile time is not benchmarked yet (``benchmarks/mjx_envs.py`` lists it).
+On one H100 (session 5, ``benchmarks/RESULTS.md``) it runs 4096 envs at 1.05x the raw
+``mjx.step`` rate of its model (step program: 67 s of XLA compile). GPU memory: in the
+default, the separating-axis test of the robot base's mesh (2132 hull vertices) against
+the table box (MJX ``_sat_gaussmap``) holds one ``[batch x 1832 axes, 2132]`` float32
+product (59.6 GiB at 4096 envs, about 15 MiB per env), which does not fit an H100 beside
+the rest of a 4096-env program; use ``fetch-reach-fingers`` or fewer envs there.
 
 Parity (``tests/envs/mjx/test_mjx_fetch.py``): MJX 3.17 and MuJoCo 4.0.1 compute the weld
 constraint's reference acceleration slightly differently (everything else in the constraint
