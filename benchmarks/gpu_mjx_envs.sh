@@ -85,17 +85,17 @@ case "${PART:-xml}" in
     # 30 % share of the card; at 1024 about a quarter of that; 4096 is tried again with 55 %,
     # which is enough only on an H200); a halfcheetah-safe-fast 4096 row as the control
     # against the single-process rows (timed while the other processes compile)
-    par big.log 0.2 timeout 560 $M $L --envs halfcheetah-safe-fast ant-safe-fast \
-      --batches 16384 --steps 20 --repeats 2 --brax-matched-batches --brax-own-batches 16384 \
+    par big.log 0.2 timeout 430 $M $L --envs halfcheetah-safe-fast ant-safe-fast \
+      --batches 16384 --steps 20 --repeats 2 --brax-matched-batches --brax-own-batches \
       --brax-samerobot-batches 16384 --out $OUT/mjx_16384_fast.json
-    par antxml.log 0.1 bash -c "timeout 420 $M $L --envs ant-safe --batches 4096 --steps 10 \
+    par antxml.log 0.1 bash -c "timeout 310 $M $L --envs ant-safe --batches 4096 --steps 10 \
       --repeats 1 --brax-samerobot-batches 4096 --out $OUT/mjx_ant_xml.json; \
-      timeout 130 $M $L --envs halfcheetah-safe-fast --batches 4096 --steps 50 --repeats 2 \
+      timeout 120 $M $L --envs halfcheetah-safe-fast --batches 4096 --steps 50 --repeats 2 \
       --brax-matched-batches --brax-samerobot-batches --out $OUT/mjx_control.json"
-    par fetchf1k.log 0.1 timeout 560 $M $L --envs fetch-reach-fingers --batches 1024 \
+    par fetchf1k.log 0.1 timeout 430 $M $L --envs fetch-reach-fingers --batches 1024 \
       --steps 20 --repeats 1 --out $OUT/mjx_fetch_fingers_1024.json
-    par fetch1k.log 0.55 bash -c "timeout 300 $M $L --envs fetch-reach --batches 1024 \
-      --steps 20 --repeats 1 --out $OUT/mjx_fetch_1024.json; timeout 250 $M $L --envs \
+    par fetch1k.log 0.55 bash -c "timeout 250 $M $L --envs fetch-reach --batches 1024 \
+      --steps 20 --repeats 1 --out $OUT/mjx_fetch_1024.json; timeout 180 $M $L --envs \
       fetch-reach --batches 4096 --steps 20 --repeats 1 --out $OUT/mjx_fetch_4096.json"
     wait
     cd $OUT && cat big.log antxml.log fetchf1k.log fetch1k.log > mjx.log && \
