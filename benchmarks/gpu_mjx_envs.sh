@@ -11,10 +11,13 @@
 #   PART=prio ...                                # fetch-fingers, brax code on our models, fetch
 #   PART=fast bash benchmarks/gpu_mjx_envs.sh    # fast solver at 4096 (measured in session 3)
 #   PART=par1 / par2 ...                         # three processes side by side (--gpu-lock)
-# The par parts run three benchmark processes at once: they compile in parallel on the host's
-# cores and take turns on the GPU (benchmarks.mjx_envs --gpu-lock), so a call's compile-bound
-# rows overlap; each process gets its share of the GPU memory. JAX_LOG_COMPILES=1 puts every
-# program's compile time in the logs.
+# The par parts run three or four benchmark processes at once: they compile in parallel on
+# the host's cores and take turns on the GPU (benchmarks.mjx_envs --gpu-lock), so a call's
+# compile-bound rows overlap; each process gets its share of the GPU memory.
+# JAX_LOG_COMPILES=1 puts every program's compile time in the logs. Session 5 ran par1/par2
+# with a lock around the runs only; a halfcheetah-safe-fast control row then ran 15 % below
+# its single-process rate (XLA:GPU autotunes on the device while compiling). The lock now
+# also keeps timed runs apart from every compile (shared lock while compiling).
 # Measured on an H200 (session 3): a halfcheetah row with all peers takes ~100 s with
 # imports, an ant row ~170 s (RK4: 34-42 s per MJX program compile); fetch-reach did not
 # print a row within 120 s (convex-mesh contacts; 5.6 CPU-minutes to compile on the 2-core

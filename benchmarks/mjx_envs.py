@@ -24,8 +24,10 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 Compile time (ahead of time: tracing + XLA compile; until session 4 it was the first call
 minus the best) is reported separately from the steady state (best of ``--repeats`` after a
 warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one GPU: they
-compile in parallel and take turns (``flock``) for every run on the device, so no timed
-section overlaps another process's GPU work. Progress (build, reset, step and raw phases)
+compile in parallel (shared ``flock``) and run one at a time (exclusive), so no timed section
+overlaps another process's run or compile (XLA:GPU runs kernels on the device to autotune
+while compiling; session 5's first version locked only the runs, and a control row then ran
+15 % below its single-process rate, cause not isolated). Progress (build, reset, step and raw phases)
 goes to stderr; a row's own columns are written before its raw baseline is timed.
 
 Run on the GPU as ``python -m benchmarks.mjx_envs --out benchmarks/results/mjx_envs.json``;
@@ -63,34 +65,43 @@ DEFAULT_ENVS = (
 BRAX_PEER = {"halfcheetah": "halfcheetah", "ant": "ant"}
 
 
-#: ``--gpu-lock``: a file locked around every section that runs on the device, so that
-#: several benchmark processes on one GPU compile side by side (XLA compiles on the host)
-#: while only one at a time runs and is timed.
+#: ``--gpu-lock``: a file locked around every compile (shared) and every run on the device
+#: (exclusive), so that several benchmark processes on one GPU compile side by side while
+#: a timed run never overlaps another process's compile or run. The compile lock is needed
+#: because XLA:GPU autotunes while compiling: it runs candidate kernels on the device.
 GPU_LOCK: str | None = None
 
 
 @contextlib.contextmanager
-def gpu_turn():
-    """Hold ``GPU_LOCK`` (``flock``) for the block; a no-op without one."""
+def gpu_turn(shared: bool = False):
+    """Hold ``GPU_LOCK`` (``flock``; ``shared`` for compiles) for the block; a no-op
+    without one."""
     if GPU_LOCK is None:
         yield
         return
     with open(GPU_LOCK, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+        fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         try:
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def _compile(fn, *args):
+    """``fn.lower(*args).compile()`` holding the shared lock: (compiled, seconds)."""
+    t0 = time.perf_counter()
+    with gpu_turn(shared=True):
+        compiled = fn.lower(*args).compile()
+    return compiled, time.perf_counter() - t0
+
+
 def _time(fn, *args, repeats: int) -> tuple[float, float]:
     """(compile seconds, best steady-state seconds) of the jitted ``fn(*args)``.
 
-    Compiles ahead of time (``lower(...).compile()``: tracing + XLA, outside the GPU lock),
-    then, holding the lock, runs once to warm up and ``repeats`` times under the clock."""
-    t0 = time.perf_counter()
-    compiled = fn.lower(*args).compile()
-    compile_s = time.perf_counter() - t0
+    Compiles ahead of time (``lower(...).compile()``: tracing + XLA), then, holding the
+    exclusive lock, runs once to warm up and ``repeats`` times under the clock. With a
+    lock, compile seconds include any wait for another process's timed run."""
+    compiled, compile_s = _compile(fn, *args)
     with gpu_turn():
         jax.block_until_ready(compiled(*args))
         best = float("inf")
@@ -102,9 +113,9 @@ def _time(fn, *args, repeats: int) -> tuple[float, float]:
 
 
 def _reset(reset, *args):
-    """Compile ``reset`` (outside the lock), run it once holding the lock: (states, seconds)."""
+    """Compile ``reset``, run it once holding the exclusive lock: (states, seconds)."""
     t0 = time.perf_counter()
-    compiled = jax.jit(reset).lower(*args).compile()
+    compiled, _ = _compile(jax.jit(reset), *args)
     with gpu_turn():
         states = jax.block_until_ready(compiled(*args))
     return states, time.perf_counter() - t0
