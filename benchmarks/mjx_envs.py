@@ -27,8 +27,8 @@ warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one
 compile in parallel (shared ``flock``) and run one at a time (exclusive), so no timed section
 overlaps another process's run or compile (XLA:GPU runs kernels on the device to autotune
 while compiling; session 5's first version locked only the runs, and a control row then ran
-15 % below its single-process rate, cause not isolated). Progress (build, reset, step and raw phases)
-goes to stderr; a row's own columns are written before its raw baseline is timed.
+15 % below its single-process rate, cause not isolated). Progress (build, reset, step and
+raw phases) goes to stderr; a row's own columns are written before its raw baseline is timed.
 
 Run on the GPU as ``python -m benchmarks.mjx_envs --out benchmarks/results/mjx_envs.json``;
 ``--tiny`` is a CPU smoke run. The JSON is rewritten after every row, so a job killed by a
