@@ -121,10 +121,10 @@ def _reset(reset, *args):
     return states, time.perf_counter() - t0
 
 
-def _phase(what: str, t0: float) -> None:
-    """Progress line on stderr: how long ``what`` took since ``t0`` (GPU logs show where
-    a row's time goes when its process is killed before the row is printed)."""
-    print(f"# {what}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+def _say(text: str) -> None:
+    """Progress line on stderr (GPU logs show where a row's time went when its process is
+    killed before the row is printed)."""
+    print(f"# {text}", file=sys.stderr, flush=True)
 
 
 def bench_env(name: str, batch: int, steps: int, repeats: int, partial=None) -> dict:
@@ -137,10 +137,10 @@ def bench_env(name: str, batch: int, steps: int, repeats: int, partial=None) -> 
     t0 = time.perf_counter()
     env, params = envs_jax.make(name)
     inner = env.unwrapped
-    _phase(f"{name} build", t0)
+    _say(f"{name} build: {time.perf_counter() - t0:.1f} s")
     keys = jax.random.split(jax.random.key(0), batch)
     states, reset_s = _reset(jax.vmap(inner.reset, in_axes=(0, None)), keys, params)
-    print(f"# {name} {batch} reset compile+run: {reset_s:.1f} s", file=sys.stderr, flush=True)
+    _say(f"{name} {batch} reset compile+run: {reset_s:.1f} s")
 
     @jax.jit
     def run(states, key):
@@ -162,12 +162,12 @@ def bench_env(name: str, batch: int, steps: int, repeats: int, partial=None) -> 
         "reset_compile_run_s": reset_s,
         "env_steps_per_s": batch * steps / best,
     }
-    print(f"# {name} {batch} step: compile {compile_s:.1f} s", file=sys.stderr, flush=True)
+    _say(f"{name} {batch} step: compile {compile_s:.1f} s")
     if partial is not None:
         partial(out)
     t0 = time.perf_counter()
     out.update(bench_raw(inner.sim, mjx_data(states.sim), batch, steps, repeats))
-    _phase(f"{name} {batch} raw", t0)
+    _say(f"{name} {batch} raw: {time.perf_counter() - t0:.1f} s")
     out["ratio_to_raw"] = out["env_steps_per_s"] / out["raw_env_steps_per_s"]
     return out
 
@@ -393,7 +393,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--gpu-lock",
         default=None,
-        help="file to lock around device runs, for several benchmark processes on one GPU",
+        help="lock file for several benchmark processes on one GPU: compiles share it, "
+        "device runs hold it alone",
     )
     args = p.parse_args(argv)
     global GPU_LOCK
