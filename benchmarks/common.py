@@ -26,6 +26,8 @@ from typing import Any
 
 import jax
 
+from benchmarks import gpu_lock
+
 _PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax", "gymnasium")
 
 
@@ -81,6 +83,9 @@ def time_compiled(
         feed: optional ``feed(args, out) -> args`` giving the next call's inputs from the
             previous output (e.g. carry env states forward so every call does fresh work).
 
+    With :data:`benchmarks.gpu_lock.PATH` set, the compile holds the lock shared and the
+    calls hold it alone (``compile_s`` then includes waits for other processes' runs).
+
     Returns:
         ``compile_s`` (lower + compile), ``first_call_s`` (warm-up), ``call_s`` (all timed
         calls), ``call_s_median`` and ``call_s_min``, and the last output under ``out``.
@@ -88,18 +93,20 @@ def time_compiled(
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
     t0 = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
+    with gpu_lock.turn(shared=True):
+        compiled = jax.jit(fn).lower(*args).compile()
     compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    out = block(compiled(*args))
-    first_call_s = time.perf_counter() - t0
-    calls = []
-    for _ in range(repeats):
-        if feed is not None:
-            args = feed(args, out)
+    with gpu_lock.turn():
         t0 = time.perf_counter()
         out = block(compiled(*args))
-        calls.append(time.perf_counter() - t0)
+        first_call_s = time.perf_counter() - t0
+        calls = []
+        for _ in range(repeats):
+            if feed is not None:
+                args = feed(args, out)
+            t0 = time.perf_counter()
+            out = block(compiled(*args))
+            calls.append(time.perf_counter() - t0)
     return {
         "compile_s": compile_s,
         "first_call_s": first_call_s,

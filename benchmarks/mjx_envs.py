@@ -23,11 +23,10 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 
 Compile time (ahead of time: tracing + XLA compile; until session 4 it was the first call
 minus the best) is reported separately from the steady state (best of ``--repeats`` after a
-warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one GPU: they
-compile in parallel (shared ``flock``) and run one at a time (exclusive), so no timed section
-overlaps another process's run or compile (XLA:GPU runs kernels on the device to autotune
-while compiling; session 5's first version locked only the runs, and a control row then ran
-15 % below its single-process rate, cause not isolated). Progress (build, reset, step and
+warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one GPU
+(:mod:`benchmarks.gpu_lock`: compiles in parallel, timed runs alone; session 5's first
+version locked only the runs, and a control row then ran 15 % below its single-process
+rate, cause not isolated). Progress (build, reset, step and
 raw phases) goes to stderr; a row's own columns are written before its raw baseline is timed.
 
 Run on the GPU as ``python -m benchmarks.mjx_envs --out benchmarks/results/mjx_envs.json``;
@@ -41,8 +40,6 @@ Set ``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` fie
 from __future__ import annotations
 
 import argparse
-import contextlib
-import fcntl
 import json
 import os
 import platform
@@ -52,7 +49,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from benchmarks import common
+from benchmarks import common, gpu_lock
 
 DEFAULT_ENVS = (
     "halfcheetah-safe",
@@ -65,60 +62,17 @@ DEFAULT_ENVS = (
 BRAX_PEER = {"halfcheetah": "halfcheetah", "ant": "ant"}
 
 
-#: ``--gpu-lock``: a file locked around every compile (shared) and every run on the device
-#: (exclusive), so that several benchmark processes on one GPU compile side by side while
-#: a timed run never overlaps another process's compile or run. The compile lock is needed
-#: because XLA:GPU autotunes while compiling: it runs candidate kernels on the device.
-GPU_LOCK: str | None = None
-
-
-@contextlib.contextmanager
-def gpu_turn(shared: bool = False):
-    """Hold ``GPU_LOCK`` (``flock``; ``shared`` for compiles) for the block; a no-op
-    without one."""
-    if GPU_LOCK is None:
-        yield
-        return
-    with open(GPU_LOCK, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
-def _compile(fn, *args):
-    """``fn.lower(*args).compile()`` holding the shared lock: (compiled, seconds)."""
-    t0 = time.perf_counter()
-    with gpu_turn(shared=True):
-        compiled = fn.lower(*args).compile()
-    return compiled, time.perf_counter() - t0
-
-
 def _time(fn, *args, repeats: int) -> tuple[float, float]:
-    """(compile seconds, best steady-state seconds) of the jitted ``fn(*args)``.
-
-    Compiles ahead of time (``lower(...).compile()``: tracing + XLA), then, holding the
-    exclusive lock, runs once to warm up and ``repeats`` times under the clock. With a
-    lock, compile seconds include any wait for another process's timed run."""
-    compiled, compile_s = _compile(fn, *args)
-    with gpu_turn():
-        jax.block_until_ready(compiled(*args))
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled(*args))
-            best = min(best, time.perf_counter() - t0)
-    return compile_s, best
+    """(compile seconds, best steady-state seconds) of ``fn(*args)``
+    (:func:`benchmarks.common.time_compiled`: ahead-of-time compile, one warm-up call)."""
+    t = common.time_compiled(fn, args, repeats=repeats)
+    return t["compile_s"], t["call_s_min"]
 
 
 def _reset(reset, *args):
-    """Compile ``reset``, run it once holding the exclusive lock: (states, seconds)."""
-    t0 = time.perf_counter()
-    compiled, _ = _compile(jax.jit(reset), *args)
-    with gpu_turn():
-        states = jax.block_until_ready(compiled(*args))
-    return states, time.perf_counter() - t0
+    """Compile ``reset`` and run it: (states, compile + first-call seconds)."""
+    t = common.time_compiled(reset, args, repeats=1)
+    return t["out"], t["compile_s"] + t["first_call_s"]
 
 
 def _say(text: str) -> None:
@@ -397,8 +351,7 @@ def main(argv: list[str] | None = None) -> None:
         "device runs hold it alone",
     )
     args = p.parse_args(argv)
-    global GPU_LOCK
-    GPU_LOCK = args.gpu_lock
+    gpu_lock.PATH = args.gpu_lock
     if args.tiny:
         args.batches, args.steps, args.repeats = [4], 2, 1
         args.brax_raw_batches = args.brax_own_batches = args.brax_samerobot_batches = [4]

@@ -1,10 +1,10 @@
-"""``benchmarks.mjx_envs.gpu_turn``: compiles share the lock, device runs hold it alone."""
+"""``benchmarks.gpu_lock.turn``: compiles share the lock, device runs hold it alone."""
 
 from __future__ import annotations
 
 import fcntl
 
-from benchmarks import mjx_envs
+from benchmarks import gpu_lock
 
 
 def _can_lock(path, mode) -> bool:
@@ -19,18 +19,18 @@ def _can_lock(path, mode) -> bool:
 
 def test_compiles_share_the_lock_and_runs_exclude_everyone(tmp_path, monkeypatch):
     path = tmp_path / "gpu.lock"
-    monkeypatch.setattr(mjx_envs, "GPU_LOCK", str(path))
-    with mjx_envs.gpu_turn(shared=True):  # a compile: other compiles go on, no timed run
+    monkeypatch.setattr(gpu_lock, "PATH", str(path))
+    with gpu_lock.turn(shared=True):  # a compile: other compiles go on, no timed run
         assert _can_lock(path, fcntl.LOCK_SH)
         assert not _can_lock(path, fcntl.LOCK_EX)
-    with mjx_envs.gpu_turn():  # a timed run: neither compiles nor runs of others
+    with gpu_lock.turn():  # a timed run: neither compiles nor runs of others
         assert not _can_lock(path, fcntl.LOCK_SH)
         assert not _can_lock(path, fcntl.LOCK_EX)
     assert _can_lock(path, fcntl.LOCK_EX)  # released
 
 
 def test_without_a_lock_file_nothing_is_locked_or_created(tmp_path, monkeypatch):
-    monkeypatch.setattr(mjx_envs, "GPU_LOCK", None)
-    with mjx_envs.gpu_turn(), mjx_envs.gpu_turn(shared=True):
+    monkeypatch.setattr(gpu_lock, "PATH", None)
+    with gpu_lock.turn(), gpu_lock.turn(shared=True):
         pass  # the exclusive turn does not block the nested one: no lock taken
     assert list(tmp_path.iterdir()) == []
