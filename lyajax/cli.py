@@ -1,11 +1,13 @@
-"""The ``lyajax`` command line: ``list``, ``train``, ``plot`` (issue 3 §5, DESIGN.md §1).
+"""The ``lyajax`` command line: list environments and algorithms, train, plot.
 
 ``lyajax train`` builds one trainer for all seeds (``vmap``), compiles its chunked form
 once, and drives it from the host: after every compiled chunk it appends the chunk's
 evaluations to ``metrics.csv``, moves the progress bar, checks for NaN and (every
 ``--checkpoint-secs``) saves the carry so that ``lyajax train --resume RUN_DIR``
 continues bit-identically. Bad input (unknown algorithm, env or config field,
-out-of-range values, an existing non-empty ``--out``) fails before compiling.
+out-of-range values, an unusable ``--out``) fails before anything is written or compiled
+(exit 2). SIGINT, SIGTERM and SIGUSR1 stop a run with a checkpoint (exit 128 + signal
+number); divergence exits 1.
 
 Library use: :func:`build` returns the trainer, :func:`lyajax.driver.train_run` drives it.
 """
@@ -14,18 +16,23 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import importlib
 import json
+import math
 import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from lyajax import runs
 from lyajax.driver import COMPILE_CACHE_ENV, DivergedError, enable_compile_cache, train_run
+from lyajax.fingerprint import check_fingerprint
 
 STEPS_FIELDS = ("total_steps", "total_env_steps", "num_steps", "steps")
+INT32_MAX = 2**31 - 1  # JAX counts steps in int32
 
 
 class Built(NamedTuple):
@@ -51,6 +58,8 @@ def _coerce(default: Any, text: str, where: str) -> Any:
             value = float(text)
             if not value.is_integer():
                 raise ValueError
+            if abs(value) > INT32_MAX:
+                raise OverflowError
             return int(value)
         if isinstance(default, float):
             return float(text)
@@ -66,9 +75,25 @@ def _coerce(default: Any, text: str, where: str) -> Any:
                     pass
             return None if text.lower() == "none" else text
         return type(default)(text)
+    except OverflowError:
+        raise ValueError(
+            f"{where} = {text} is outside the allowed range [-{INT32_MAX + 1}, {INT32_MAX}] (int32)"
+        ) from None
     except (ValueError, TypeError):
         kind = type(default).__name__
         raise ValueError(f"{where}: cannot parse {text!r} as {kind}") from None
+
+
+def _env_value(text: str) -> Any:
+    """An env override: an int, a float, a comma list of floats, else the text itself
+    (which ``envs_jax.make`` refuses, naming the field)."""
+    parts = [p.strip() for p in text.strip().strip("()[]").split(",")]
+    try:
+        if len(parts) > 1:
+            return [float(p) for p in parts]
+        return int(parts[0]) if parts[0].lstrip("+-").isdigit() else float(parts[0])
+    except ValueError:
+        return text
 
 
 def _fields(config: Any) -> dict[str, Any]:
@@ -94,8 +119,9 @@ def parse_sets(sets: Sequence[str], configs: dict) -> tuple[dict, dict]:
         ``(changes, env_overrides)`` with ``changes[section][field] = value``.
 
     Raises:
-        ValueError: malformed item, unknown or ambiguous field (lists the fields), or a
-            value that does not parse as the field's type.
+        ValueError: malformed item, unknown section, unknown or ambiguous field (with a
+            "did you mean"), or a value that does not parse as the field's type; the
+            message names the section.
     """
     changes: dict[str, dict] = {name: {} for name in configs}
     env_overrides: dict[str, Any] = {}
@@ -105,21 +131,40 @@ def parse_sets(sets: Sequence[str], configs: dict) -> tuple[dict, dict]:
         key, text = (s.strip() for s in item.split("=", 1))
         section, _, field = key.rpartition(".")
         if section == "env":
-            env_overrides[field] = _coerce(None, text, f"--set {key}")
+            env_overrides[field] = _env_value(text)
             continue
-        owners = [
-            s for s in configs if (not section or s == section) and field in _fields(configs[s])
-        ]
-        if len(owners) != 1:
-            known = sorted(f"{s}.{f}" for s in configs for f in _fields(configs[s]))
-            what = "ambiguous" if owners else "unknown"
-            raise ValueError(
-                f"--set {key}: {what} config field; known fields: {', '.join(known)}, "
-                "env.<param> (env overrides)"
-            )
-        default = _fields(configs[owners[0]])[field]
-        changes[owners[0]][field] = _coerce(default, text, f"--set {key}")
+        owner = _owner(key, section, field, configs)
+        default = _fields(configs[owner])[field]
+        changes[owner][field] = _coerce(default, text, f"--set {owner}.{field}")
     return changes, env_overrides
+
+
+def _owner(key: str, section: str, field: str, configs: dict) -> str:
+    """The config section that holds ``field`` (``ValueError`` with a suggestion if none)."""
+    if section and section not in configs:
+        close = difflib.get_close_matches(section, [*configs, "env"], n=1)
+        hint = f"; did you mean {close[0]}.{field}?" if close else ""
+        raise ValueError(
+            f"--set {key}: unknown section {section!r}; sections: {', '.join(configs)}, env{hint}"
+        )
+    owners = [s for s in configs if (not section or s == section) and field in _fields(configs[s])]
+    if len(owners) > 1:
+        raise ValueError(
+            f"--set {key}: field {field!r} is in sections {' and '.join(owners)}; write "
+            + " or ".join(f"{s}.{field}" for s in owners)
+        )
+    if owners:
+        return owners[0]
+    where = [section] if section else list(configs)
+    known = [f"{s}.{f}" for s in where for f in _fields(configs[s])]
+    close = difflib.get_close_matches(field, [k.split(".")[1] for k in known], n=3)
+    qualified = [k for c in close for k in known if k.endswith(f".{c}")]
+    if qualified:
+        hint = f"did you mean {' or '.join(dict.fromkeys(qualified))}?"
+    else:
+        hint = f"known fields: {', '.join(sorted(known))}, env.<param> (env overrides)"
+    scope = f"section {section}" if section else f"sections {', '.join(configs)}"
+    raise ValueError(f"--set {key}: unknown config field {field!r} in {scope}; {hint}")
 
 
 # ----------------------------------------------------------------------------- building
@@ -182,6 +227,8 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
     configs = _default_configs(mod, env_name, family)
     changes, env_overrides = parse_sets(sets, configs)
     if steps is not None:
+        if not 1 <= steps <= INT32_MAX:
+            raise ValueError(f"--steps = {steps} is outside the allowed range [1, {INT32_MAX}]")
         owners = [s for s in configs for f in STEPS_FIELDS if f in _fields(configs[s])]
         if not owners:
             raise ValueError(f"{algo}: no step-budget field ({', '.join(STEPS_FIELDS)})")
@@ -192,14 +239,23 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
     agent = mod.make(env.obs_size, env.action_size, configs["agent"])
     trainer = _trainer_factory(family)(env, env_params, agent, configs["train"])
     spec = {"algo": algo, "env": env_name, "family": family, "sets": list(sets), "steps": steps}
+    spec |= {"max_steps": int(env.max_steps), "env_params": _env_params_record(env_params)}
     _BUILT[cache_key] = Built(trainer, configs, spec)
     return _BUILT[cache_key]
 
 
+def _env_params_record(params: Any) -> dict:
+    """Every env parameter as JSON (float32 values round-trip exactly through repr)."""
+    import numpy as np
+
+    return {k: np.asarray(v).tolist() for k, v in params._asdict().items()}
+
+
 def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
-    """What ``config.json`` holds: the rebuild spec, seeds, every config field, versions."""
+    """What ``config.json`` holds: the rebuild spec, seeds, every config field, versions,
+    and the run's fingerprint (:mod:`lyajax.fingerprint`)."""
     tr = built.trainer
-    return {
+    record = {
         **built.spec,
         "seeds": list(seeds),
         "num_evals": int(tr.num_evals),
@@ -208,6 +264,10 @@ def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
         "config": {s: _jsonable(_fields(c)) for s, c in built.configs.items()},
         "versions": runs.versions(),
     }
+    keep = ["algo", "env", "max_steps", "env_params", "config", "seeds"]
+    keep += ["num_evals", "steps_per_eval", "chunk_evals"]
+    record["fingerprint"] = {k: record[k] for k in keep} | {"versions": runs.numeric_versions()}
+    return record
 
 
 def _jsonable(x: Any) -> Any:
@@ -249,28 +309,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``."""
     from lyajax import plotting
 
+    started = time.monotonic()
+    _check_train_args(args)
     if args.compile_cache:
         enable_compile_cache(args.compile_cache)
     if args.resume:
-        given = [f"--{k}" for k in ("algo", "env", "seeds", "steps", "out") if getattr(args, k)]
-        if given or args.set or args.force:
-            raise ValueError(
-                f"--resume takes its settings from config.json; drop {given or '--set/--force'}"
-            )
-        run_dir = Path(args.resume)
-        record = runs.read_config(run_dir)
-        built = build(record["algo"], record["env"], record["sets"], record["steps"])
-        fresh = config_record(built, record["seeds"], record["chunk_evals"])
-        if fresh["config"] != record["config"]:
-            raise runs.RunDirError(
-                f"{run_dir / runs.CONFIG}: the config rebuilt from its algo/env/--set differs "
-                "from the recorded one (defaults changed since the run started)"
-            )
+        run_dir, built, record = _resume_build(args)
         seeds, chunk = record["seeds"], record["chunk_evals"]
     else:
-        missing = [f"--{k}" for k in ("algo", "env", "out") if not getattr(args, k)]
-        if missing:
-            raise ValueError(f"lyajax train needs {', '.join(missing)} (or --resume RUN_DIR)")
         seeds = runs.parse_seeds(args.seeds or "0")
         runs.check_out_dir(args.out, force=args.force)  # fail before building anything
         _check_devices(args.devices)
@@ -288,19 +334,63 @@ def cmd_train(args: argparse.Namespace) -> int:
         resume=bool(args.resume),
         checkpoint_secs=args.checkpoint_secs,
         max_chunks=args.max_chunks,
+        deadline=None if args.time_limit is None else started + args.time_limit,
         progress=not args.no_progress,
         desc=desc,
         devices=args.devices,
+        fingerprint=record["fingerprint"],
     )
     if summary["finished"]:
         plotting.plot_run(run_dir)
     steps = summary["evals_done"] * record["steps_per_eval"]
+    early = f" (stopped early by {summary['stopped_by']}; checkpoint written; resume with: "
     print(
         f"{desc}: {len(seeds)} seed(s), {steps} env steps each, "
         f"compile {summary['compile_s']:.1f} s, run {summary['run_s']:.1f} s -> {run_dir}"
-        + ("" if summary["finished"] else f" (stopped early; resume with --resume {run_dir})")
+        + ("" if summary["finished"] else f"{early}lyajax train --resume {run_dir})")
     )
     return 0
+
+
+def _check_train_args(args: argparse.Namespace) -> None:
+    """The ``lyajax train`` options that need no build, checked before anything else."""
+    if args.resume:
+        given = [f"--{k}" for k in ("algo", "env", "seeds", "steps", "out") if getattr(args, k)]
+        if given or args.set or args.force:
+            raise ValueError(
+                f"--resume takes its settings from config.json; drop {given or '--set/--force'}"
+            )
+    else:
+        missing = [f"--{k}" for k in ("algo", "env", "out") if not getattr(args, k)]
+        if missing:
+            raise ValueError(f"lyajax train needs {', '.join(missing)} (or --resume RUN_DIR)")
+    if args.max_chunks is not None and args.max_chunks < 1:
+        raise ValueError(f"--max-chunks = {args.max_chunks} is outside the allowed range [1, inf)")
+    if args.chunk_evals < 1:
+        raise ValueError(f"--chunk-evals = {args.chunk_evals} must be >= 1")
+    for name in ("checkpoint_secs", "time_limit"):
+        value, lo_open = getattr(args, name), name == "time_limit"
+        if value is not None and not (
+            math.isfinite(value) and (value > 0 or not lo_open and value == 0)
+        ):
+            low = "(0" if lo_open else "[0"
+            raise ValueError(
+                f"--{name.replace('_', '-')} = {value} is outside the allowed range {low}, inf)"
+            )
+
+
+def _resume_build(args: argparse.Namespace) -> tuple[Path, Built, dict]:
+    """Rebuild a run from its ``config.json``; refuse it if anything recorded differs."""
+    run_dir = Path(args.resume)
+    record = runs.read_resume_config(run_dir)
+    try:
+        seeds = runs.parse_seeds(",".join(str(int(s)) for s in record["seeds"]))
+        built = build(record["algo"], record["env"], record["sets"], record["steps"])
+        fresh = config_record(built, seeds, int(record["chunk_evals"]))
+    except (ValueError, TypeError) as e:
+        raise runs.RunDirError(f"{run_dir / runs.CONFIG} cannot be rebuilt: {e}") from None
+    check_fingerprint(record["fingerprint"], fresh["fingerprint"], str(run_dir / runs.CONFIG))
+    return run_dir, built, fresh
 
 
 def _check_devices(devices: str | None) -> None:
@@ -315,6 +405,10 @@ def _chunk_evals(requested: int, num_evals: int) -> int:
     """The largest divisor of ``num_evals`` not above ``requested`` (no ragged last chunk)."""
     if requested < 1:
         raise ValueError(f"--chunk-evals = {requested} must be >= 1")
+    if num_evals < 1:
+        raise ValueError(
+            f"the run has {num_evals} evaluations; --steps must be at least one evaluation period"
+        )
     return max(d for d in range(1, min(requested, num_evals) + 1) if num_evals % d == 0)
 
 
@@ -358,7 +452,18 @@ def make_parser() -> argparse.ArgumentParser:
         default=60.0,
         help="min seconds between checkpoints; 0 = after every chunk (default 60)",
     )
-    t.add_argument("--max-chunks", type=int, help="stop after this many chunks (resume later)")
+    t.add_argument(
+        "--max-chunks",
+        type=int,
+        help="stop after this many chunks (>= 1), with a checkpoint (resume later)",
+    )
+    t.add_argument(
+        "--time-limit",
+        type=float,
+        metavar="SECONDS",
+        help="wall-clock budget: stop with a checkpoint before a chunk that would not end "
+        "within it (counted from the start of the command)",
+    )
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument(
         "--compile-cache",
@@ -395,8 +500,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DivergedError as e:
         print(f"lyajax {args.command}: error: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as e:  # a signal: the driver has checkpointed and said so
+        return getattr(e, "exit_code", 130)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,10 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
-from lyajax import runs
+from lyajax import runs, stopping
+from lyajax.fingerprint import check_fingerprint
 
 # Compiled chunk programs, kept for the life of the process so that repeated in-process
 # calls (tests, notebooks, --max-chunks then --resume) compile once. Keyed by the trainer
@@ -66,6 +67,22 @@ def _agent_state(carry: Any) -> Any:
     return carry
 
 
+def seed_keys_and_template(trainer: Any, seeds: Sequence[int]):
+    """``(keys, template)``: one PRNG key per seed, and ``jax.eval_shape`` of the vmapped
+    init (the carry's structure, dtypes and shapes; traced, not compiled)."""
+    import jax
+    import jax.numpy as jnp
+
+    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
+    cache_key = (id(trainer), len(seeds))
+    if cache_key not in _TEMPLATES:
+        _TEMPLATES[cache_key] = (trainer, jax.eval_shape(jax.vmap(trainer.init), keys))
+    return keys, _TEMPLATES[cache_key][1]
+
+
+_TEMPLATES: dict[tuple, tuple] = {}
+
+
 def compile_chunks(trainer: Any, seeds: Sequence[int], chunk_evals: int, devices=None):
     """``(keys, template, init, run, compile_s)`` for ``vmap`` over ``seeds``.
 
@@ -76,12 +93,10 @@ def compile_chunks(trainer: Any, seeds: Sequence[int], chunk_evals: int, devices
     with :func:`lyajax.parallel.shard_seeds` (``None`` or 1: one device, no mesh).
     """
     import jax
-    import jax.numpy as jnp
 
-    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
+    keys, template = seed_keys_and_template(trainer, seeds)
     cache_key = (id(trainer), len(seeds), chunk_evals, devices)
     if cache_key not in _COMPILED:
-        template = jax.eval_shape(jax.vmap(trainer.init), keys)
         t0 = time.perf_counter()
         if devices in (None, 1, "1"):
             run = jax.jit(jax.vmap(lambda c: trainer.run(c, chunk_evals)))
@@ -100,6 +115,27 @@ def compile_chunks(trainer: Any, seeds: Sequence[int], chunk_evals: int, devices
     return keys, template, init, run, compile_s
 
 
+def restore(run_dir: Path, template: Any, fingerprint: dict | None) -> tuple[Any, int] | None:
+    """The checkpointed ``(carry, evals_done)`` of ``run_dir``, checked before any compile.
+
+    Order: the checkpoint's recorded fingerprint against ``fingerprint`` (the field that
+    differs is named), then every member's CRC, the tree structure and each leaf's
+    dtype/shape. ``None`` if no checkpoint was written yet (the run starts from step 0,
+    which reproduces the same numbers).
+
+    Raises:
+        runs.CheckpointError: unreadable, corrupt, or of another run (message names it).
+    """
+    path = run_dir / runs.CHECKPOINT
+    if not path.is_file():
+        return None
+    meta = runs.read_checkpoint_meta(path)
+    if fingerprint is not None:
+        check_fingerprint(meta.get("fingerprint"), fingerprint, f"checkpoint {path}")
+    carry, meta = runs.load_checkpoint(path, template)
+    return carry, int(meta["evals_done"])
+
+
 def train_run(
     run_dir: str | Path,
     trainer: Any,
@@ -109,56 +145,117 @@ def train_run(
     resume: bool = False,
     checkpoint_secs: float = 60.0,
     max_chunks: int | None = None,
+    deadline: float | None = None,
     progress: bool = True,
     desc: str = "",
     devices: Any = None,
+    fingerprint: dict | None = None,
 ) -> dict:
     """Drive ``trainer`` over ``seeds`` chunk by chunk, writing into ``run_dir``.
 
     ``run_dir/config.json`` must already exist. One compile of ``vmap(run(., chunk_evals))``
     serves every chunk. After each chunk: rows to ``metrics.csv`` (atomic rewrite), NaN
-    check, checkpoint if ``checkpoint_secs`` passed since the last one (always after the
-    last chunk and on Ctrl-C), progress update.
+    check, checkpoint if ``checkpoint_secs`` passed since the last one, progress update.
+    A checkpoint is always written when the loop ends for any reason but divergence: the
+    last chunk, ``max_chunks``, ``deadline``, or a stop signal (:mod:`lyajax.stopping`).
 
     Args:
         chunk_evals: evaluations per compiled call; must divide ``trainer.num_evals``.
-        resume: continue from ``run_dir/checkpoint.npz`` (rows after it are recomputed).
+        resume: continue from ``run_dir/checkpoint.npz`` (rows after it are recomputed;
+            no checkpoint yet: start again from step 0).
         checkpoint_secs: minimum seconds between checkpoints (0: after every chunk).
-        max_chunks: stop after this many chunks (resume later); None: run to the end.
+        max_chunks: stop after this many chunks (>= 1; resume later); None: run to the end.
+        deadline: a ``time.monotonic()`` value; no chunk is started that would not end
+            (with its checkpoint) before it.
         devices: ``None``/1 (one device), an int or ``"all"``: seeds sharded over devices.
+        fingerprint: what shapes the run (stored in the checkpoint; on resume the stored
+            one must equal it, checked before compiling).
 
     Returns:
-        Summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``.
+        Summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``, ``stopped_by``
+        (``None``, ``"--max-chunks"`` or ``"--time-limit"``).
 
     Raises:
         DivergedError: a metric became NaN/inf; rows up to that chunk are kept.
-        runs.CheckpointError: ``resume`` with a missing/corrupt/mismatched checkpoint.
+        runs.CheckpointError: ``resume`` with a corrupt or mismatched checkpoint.
+        stopping.Stopped: a stop signal; the checkpoint is written first.
     """
     run_dir = Path(run_dir)
-    n_evals, spe = int(trainer.num_evals), int(trainer.steps_per_eval)
+    n_evals = int(trainer.num_evals)
     if chunk_evals < 1 or n_evals % chunk_evals:
         raise ValueError(f"chunk_evals = {chunk_evals} must divide num_evals = {n_evals}")
-    keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, devices)
+    if max_chunks is not None and max_chunks < 1:
+        raise ValueError(f"--max-chunks = {max_chunks} must be >= 1 (or left out: run to the end)")
+    runs.remove_stale_temps(run_dir)
+    opts = _Options(chunk_evals, resume, checkpoint_secs, max_chunks, progress, desc, devices)
+    with stopping.StopGuard() as guard:
+        try:
+            budget = stopping.Budget(deadline)
+            return _drive(run_dir, trainer, seeds, opts, budget, fingerprint, guard)
+        except stopping.Stopped as e:
+            if not guard.reported:
+                print(
+                    f"stopped by {e} before the first chunk; nothing to checkpoint; "
+                    f"'lyajax train --resume {run_dir}' starts it again",
+                    file=sys.stderr,
+                )
+            raise
+
+
+class _Options(NamedTuple):
+    chunk_evals: int
+    resume: bool
+    checkpoint_secs: float
+    max_chunks: int | None
+    progress: bool
+    desc: str
+    devices: Any
+
+
+def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) -> dict:
+    """The body of :func:`train_run`: restore, compile, loop, always checkpoint at the end."""
+    n_evals, spe = int(trainer.num_evals), int(trainer.steps_per_eval)
+    keys, template = seed_keys_and_template(trainer, seeds)
+    chunk_evals, max_chunks, desc = opts.chunk_evals, opts.max_chunks, opts.desc
+    restored = restore(run_dir, template, fingerprint) if opts.resume else None
+    if opts.resume and restored is None:
+        print(f"{run_dir}: no checkpoint yet; starting again from env step 0", file=sys.stderr)
+    keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
     print(f"compiled {desc} ({chunk_evals} eval(s) per call) in {compile_s:.1f} s", file=sys.stderr)
     log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
-    if resume:
-        carry, meta = runs.load_checkpoint(run_dir / runs.CHECKPOINT, template)
-        done = int(meta["evals_done"])
+    if restored is not None:
+        carry, done = restored
         log.load(done)
     else:
         carry, done = init(keys), 0
-    loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, checkpoint_secs, (carry, done))
-    bar = _progress(n_evals * spe, len(seeds), done * spe, progress, desc)
-    t0 = time.perf_counter()
+    loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
+    loop.guard, loop.budget, loop.fingerprint = guard, budget, fingerprint
+    bar = _progress(n_evals * spe, len(seeds), done * spe, opts.progress, desc)
+    t0, stopped_by = time.perf_counter(), None
     try:
         chunks = 0
-        while loop.done < n_evals and (max_chunks is None or chunks < max_chunks):
+        while loop.done < n_evals:
+            if max_chunks is not None and chunks >= max_chunks:
+                stopped_by = "--max-chunks"
+                break
+            if not budget.next_chunk_fits():
+                stopped_by = "--time-limit"
+                break
+            t_chunk = time.monotonic()
             loop.step(final=loop.done + chunk_evals == n_evals)
+            budget.record_chunk(time.monotonic() - t_chunk)
             bar.update(loop.done * spe, loop.last)
             chunks += 1
-    except KeyboardInterrupt:
         loop.save()
-        bar.write(f"interrupted at env step {loop.done * spe}; resume with --resume {run_dir}")
+    except KeyboardInterrupt as e:
+        guard.stopping = True  # a second signal must not tear the checkpoint below
+        loop.save()
+        guard.reported = True
+        what = f"stopped by {e}" if isinstance(e, stopping.Stopped) else "interrupted"
+        bar.write(
+            f"{what} at env step {loop.done * spe}; checkpoint at env step "
+            f"{loop.saved * spe}; resume with: lyajax train --resume {run_dir}"
+        )
         raise
     finally:
         bar.close()
@@ -166,7 +263,7 @@ def train_run(
     if finished:
         runs.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
     return {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
-            "evals_done": loop.done, "finished": finished}  # fmt: skip
+            "evals_done": loop.done, "finished": finished, "stopped_by": stopped_by}  # fmt: skip
 
 
 class _Loop:
@@ -179,6 +276,9 @@ class _Loop:
         self.saved = state[1]
         self.last_save = time.perf_counter()
         self.last: dict = {}
+        self.guard = stopping.StopGuard()  # train_run sets the active guard and budget
+        self.budget = stopping.Budget(None)
+        self.fingerprint: dict | None = None
 
     @property
     def done(self) -> int:
@@ -195,10 +295,14 @@ class _Loop:
         self.log.flush()
         bad = runs.first_nan(m, self.seeds, steps)
         if bad is not None:
+            where = (
+                f"the last checkpoint is at env step {self.saved * self.spe}"
+                if self.saved
+                else "no checkpoint had been written yet"
+            )
             raise DivergedError(
                 f"metric {bad[0]} became non-finite for seed {bad[1]} at env step {bad[2]}; "
-                f"stopped: {self.run_dir / runs.METRICS} keeps every row so far, the last "
-                f"checkpoint is at env step {self.saved * self.spe}"
+                f"stopped: {self.run_dir / runs.METRICS} keeps every row so far, {where}"
             )
         self.last = m
         self.state = (new_carry, self.done + self.chunk_evals)
@@ -206,11 +310,18 @@ class _Loop:
             self.save()
 
     def save(self) -> None:
-        """Checkpoint the current carry if it is newer than the last checkpoint."""
+        """Checkpoint the current carry if it is newer than the last checkpoint.
+
+        Stop signals wait until the file is complete (:meth:`stopping.StopGuard.critical`).
+        """
         carry, done = self.state
         if done > self.saved:
-            runs.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, {"evals_done": done})
-            self.saved, self.last_save = done, time.perf_counter()
+            t0 = time.monotonic()
+            meta = {"evals_done": done, "fingerprint": self.fingerprint}
+            with self.guard.critical():
+                runs.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, meta)
+                self.saved, self.last_save = done, time.perf_counter()
+            self.budget.record_save(time.monotonic() - t0)
 
 
 def _progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):

@@ -37,6 +37,10 @@ PARAMS = "params.npz"
 CURVES = "curves.png"
 RUN_FILES = (CONFIG, METRICS, CHECKPOINT, PARAMS, CURVES)
 _META = "__meta__"
+MAX_SEED = 2**32 - 1
+MAX_NUM_SEEDS = 100_000
+#: Keys ``config.json`` must hold for ``--resume``.
+CONFIG_KEYS = ("algo", "env", "sets", "steps", "seeds", "chunk_evals", "config", "fingerprint")
 
 
 class CheckpointError(ValueError):
@@ -73,6 +77,13 @@ def parse_seeds(spec: str) -> list[int]:
             ) from None
     if any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
         raise ValueError(f"--seeds = {spec!r}: seeds must be distinct integers >= 0")
+    if max(seeds) > MAX_SEED:
+        raise ValueError(
+            f"--seeds = {spec!r}: seed {max(seeds)} is outside the allowed range "
+            f"[0, {MAX_SEED}] (jax.random.key takes a uint32)"
+        )
+    if len(seeds) > MAX_NUM_SEEDS:
+        raise ValueError(f"--seeds = {spec!r}: {len(seeds)} seeds; at most {MAX_NUM_SEEDS}")
     return seeds
 
 
@@ -101,10 +112,19 @@ def write_json(path: str | Path, obj: Any) -> None:
 
 
 def check_out_dir(path: str | Path, *, force: bool = False) -> None:
-    """Raise ``RunDirError`` if ``path`` is a file, or a non-empty directory without ``force``."""
+    """Raise ``RunDirError`` unless ``path`` can become a new run directory.
+
+    Refused: a file; a path below a file; a directory (or the nearest existing parent)
+    that this process cannot write; a non-empty directory without ``force``.
+    """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise RunDirError(f"--out {path} exists and is not a directory")
+    existing = next(p for p in (path, *path.absolute().parents) if p.exists())
+    if not existing.is_dir():
+        raise RunDirError(f"--out {path}: {existing} is a file, not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise RunDirError(f"--out {path}: directory {existing} is not writable")
     if path.is_dir() and any(path.iterdir()) and not force:
         raise RunDirError(
             f"--out {path} exists and is not empty; continue it with "
@@ -128,8 +148,47 @@ def prepare_run_dir(path: str | Path, *, force: bool = False) -> Path:
     if path.is_dir():
         for name in RUN_FILES:
             (path / name).unlink(missing_ok=True)
-    path.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(path, any_pid=True)
+    created = [p for p in (path, *path.absolute().parents) if not p.exists()]
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".write_test{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        for p in created:  # innermost first: leave nothing behind
+            if p.is_dir() and not any(p.iterdir()):
+                p.rmdir()
+        raise RunDirError(f"--out {path}: cannot create a run directory there ({e})") from None
     return path
+
+
+def remove_stale_temps(run_dir: str | Path, *, any_pid: bool = False) -> list[Path]:
+    """Delete the temporary files (``.<run file>.tmp<PID>``) that a killed writer left.
+
+    A temp file of a process that is still alive is kept unless ``any_pid`` (``--force``).
+    Returns the files removed.
+    """
+    removed = []
+    for name in RUN_FILES:
+        for tmp in Path(run_dir).glob(f".{name}.tmp*"):
+            pid = tmp.name.rsplit(".tmp", 1)[1]
+            if any_pid or not pid.isdigit() or not _pid_alive(int(pid)):
+                tmp.unlink(missing_ok=True)
+                removed.append(tmp)
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return False  # our own leftovers (an earlier in-process run) are stale too
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def read_config(run_dir: str | Path) -> dict:
@@ -138,9 +197,28 @@ def read_config(run_dir: str | Path) -> dict:
     if not file.is_file():
         raise RunDirError(f"{file} not found: {run_dir} is not a lyajax run directory")
     try:
-        return json.loads(file.read_text())
+        record = json.loads(file.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise RunDirError(f"{file} is not valid JSON ({e})") from None
+    if not isinstance(record, dict):
+        raise RunDirError(f"{file}: expected a JSON object, got {type(record).__name__}")
+    return record
+
+
+def read_resume_config(run_dir: str | Path) -> dict:
+    """:func:`read_config` plus a check that every key ``--resume`` needs is there.
+
+    Raises:
+        RunDirError: missing or corrupt file, or missing keys (all of them named).
+    """
+    record = read_config(run_dir)
+    missing = [k for k in CONFIG_KEYS if k not in record]
+    if missing:
+        raise RunDirError(
+            f"{Path(run_dir) / CONFIG} lacks {', '.join(map(repr, missing))}: it was edited "
+            "or written by an older lyajax; the run cannot be resumed from it"
+        )
+    return record
 
 
 def versions() -> dict[str, str]:
@@ -156,6 +234,24 @@ def versions() -> dict[str, str]:
         "platform": platform.platform(),
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
         "matmul_precision": str(jax.config.jax_default_matmul_precision),
+    }
+
+
+def numeric_versions() -> dict:
+    """The versions and settings that change a run's numbers (part of its fingerprint)."""
+    import jaxlib
+
+    import lyajax
+
+    dev = jax.devices()[0]
+    return {
+        "lyajax": lyajax.__version__,
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "numpy": np.__version__,
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+        "matmul_precision": str(jax.config.jax_default_matmul_precision),
+        "x64": bool(jax.config.jax_enable_x64),
     }
 
 
@@ -308,8 +404,27 @@ def save_checkpoint(path: str | Path, carry: Any, meta: dict) -> None:
     atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
+def read_checkpoint_meta(path: str | Path) -> dict:
+    """The JSON metadata of a checkpoint alone (no arrays read): cheap, before compiling.
+
+    Raises:
+        CheckpointError: unreadable or not a checkpoint (the message names the file).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:  # lazy: reads the metadata member only
+            meta = json.loads(bytes(z[_META]).decode())
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
+        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({e})") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("evals_done"), int):
+        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable (bad metadata)")
+    return meta
+
+
 def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
     """Load a carry saved by :func:`save_checkpoint`, checked against ``template``.
+
+    Every member's CRC is verified first, then the tree structure and each leaf's
+    dtype/shape (all before anything is compiled: ``template`` is only traced).
 
     Args:
         path: the checkpoint file.
@@ -326,6 +441,10 @@ def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} not found; the run cannot be resumed")
     try:
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+        if bad is not None:
+            raise ValueError(f"member {bad} fails its CRC check")
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(bytes(z[_META]).decode())
             arrays = [z[f"leaf_{k}"] for k in range(len(meta["leaves"]))]
@@ -338,6 +457,8 @@ def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
             f"checkpoint {path} does not match this run's trainer state "
             "(different algorithm, config, seeds or lyajax version)"
         )
+    if [_leaf_sig(a) for a in arrays] != _stored_sigs(leaves):
+        raise CheckpointError(f"checkpoint {path}: stored arrays do not match its own metadata")
     out = []
     for k, (t, a) in enumerate(zip(leaves, arrays)):
         if _is_key(t):
@@ -345,6 +466,11 @@ def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
         else:
             out.append(jax.numpy.asarray(a, dtype=t.dtype))
     return jax.tree.unflatten(treedef, out), meta
+
+
+def _stored_sigs(leaves: list) -> list[str]:
+    """What the arrays of a checkpoint of ``leaves`` look like on disk (keys as raw data)."""
+    return [_leaf_sig(jax.eval_shape(jax.random.key_data, x) if _is_key(x) else x) for x in leaves]
 
 
 def save_params(path: str | Path, tree: Any) -> None:

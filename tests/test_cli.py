@@ -152,11 +152,12 @@ def test_resume_equals_uninterrupted(fake, tmp_path):
 
 def test_resume_rewinds_rows_after_checkpoint(fake, tmp_path, capsys):
     train(tmp_path, "--seeds", "2", name="full")
-    # checkpoint after chunk 1 only; the next call writes rows 2-3 but no checkpoint
     rc, part = train(tmp_path, "--seeds", "2", "--max-chunks", "1", "--checkpoint-secs", "0")
+    first = (part / runs.CHECKPOINT).read_bytes()  # at eval 1
     resume = ["train", "--resume", str(part), "--no-progress"]
-    assert cli.main(resume + ["--max-chunks", "2", "--checkpoint-secs", "1e9"]) == 0
+    assert cli.main(resume + ["--max-chunks", "2"]) == 0  # stops with a checkpoint at eval 3
     assert len(runs.read_metrics(part / runs.METRICS)["seed"]) == 3
+    (part / runs.CHECKPOINT).write_bytes(first)  # as if killed -9 before the second save
     assert cli.main(resume) == 0  # rewinds to eval 1, recomputes evals 2-6
     a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
     b = runs.read_metrics(part / runs.METRICS)
@@ -164,11 +165,24 @@ def test_resume_rewinds_rows_after_checkpoint(fake, tmp_path, capsys):
     np.testing.assert_array_equal(a["env_steps"], b["env_steps"])
 
 
-def test_missing_checkpoint(fake, tmp_path, capsys):
+def test_max_chunks_always_checkpoints(fake, tmp_path, capsys):
     rc, part = train(tmp_path, "--max-chunks", "2", "--checkpoint-secs", "1e9")
-    assert rc == 0 and not (part / runs.CHECKPOINT).exists()
-    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 2
-    assert f"checkpoint {part / runs.CHECKPOINT} not found" in capsys.readouterr().err
+    assert rc == 0 and (part / runs.CHECKPOINT).exists() and not (part / runs.PARAMS).exists()
+    assert runs.read_checkpoint_meta(part / runs.CHECKPOINT)["evals_done"] == 2
+    assert f"stopped early by --max-chunks; checkpoint written; resume with: lyajax train " \
+        f"--resume {part}" in capsys.readouterr().out
+
+
+def test_resume_without_checkpoint_starts_again(fake, tmp_path, capsys):
+    """Killed before its first checkpoint: --resume trains from step 0 (same numbers)."""
+    assert train(tmp_path, "--seeds", "1,2", name="full")[0] == 0
+    rc, part = train(tmp_path, "--seeds", "1,2", "--max-chunks", "2")
+    (part / runs.CHECKPOINT).unlink()
+    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 0
+    assert "no checkpoint yet; starting again from env step 0" in capsys.readouterr().err
+    a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
+    b = runs.read_metrics(part / runs.METRICS)
+    np.testing.assert_array_equal(a["eval/cost"], b["eval/cost"])
 
 
 def test_corrupt_checkpoint(fake, tmp_path, capsys):

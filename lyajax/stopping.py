@@ -1,0 +1,110 @@
+"""Stopping a run cleanly: SIGINT/SIGTERM/SIGUSR1 and a wall-clock budget.
+
+Batch schedulers end a job with SIGTERM (SLURM, Kubernetes; SIGKILL follows after a grace
+period) and SLURM can send SIGUSR1 ahead of the time limit (``--signal=USR1@120``). While a
+:class:`StopGuard` is active, each of these raises :class:`Stopped` (a ``KeyboardInterrupt``)
+in the main thread, like Ctrl-C does, so the driver can write a checkpoint and print the
+resume command. Python runs the handler only between bytecodes, so a compiled chunk that is
+running finishes first. Inside :meth:`StopGuard.critical` (a checkpoint being written) the
+signal is deferred until the section ends; once a stop is under way further signals are
+only noted, so a second Ctrl-C cannot tear the final checkpoint.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+
+#: Signals that stop a run; exit status = 128 + signal number (the shell's convention).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+
+
+def exit_code(signum: int) -> int:
+    """The exit status of a run stopped by ``signum``: 130 SIGINT, 143 SIGTERM, 138 SIGUSR1."""
+    return 128 + int(signum)
+
+
+class Stopped(KeyboardInterrupt):
+    """The run was stopped by a signal (``signum``); the driver checkpoints and re-raises."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+        self.exit_code = exit_code(signum)
+
+
+class StopGuard:
+    """Context manager turning stop signals into :class:`Stopped` (main thread only).
+
+    Outside the main thread (where Python cannot install handlers) it does nothing.
+    """
+
+    def __init__(self) -> None:
+        self._old: dict[int, object] = {}
+        self._depth = 0  # nesting of critical sections
+        self.pending: int | None = None  # a signal deferred by a critical section
+        self.stopping = False  # a Stopped has been raised: later signals are only noted
+        self.reported = False  # the driver has printed where the run stopped
+
+    def __enter__(self) -> StopGuard:
+        if threading.current_thread() is threading.main_thread():
+            for s in STOP_SIGNALS:
+                self._old[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old)
+        self._old.clear()
+
+    def _handle(self, signum: int, frame) -> None:
+        name = signal.Signals(signum).name
+        if self.stopping:
+            print(f"{name} received again: still writing the checkpoint", file=sys.stderr)
+        elif self._depth:
+            self.pending = signum
+        else:
+            self.stopping = True
+            raise Stopped(signum)
+
+    @contextlib.contextmanager
+    def critical(self) -> Iterator[None]:
+        """Defer stop signals until the block ends (then raise the deferred one)."""
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+        if not self._depth and self.pending is not None and not self.stopping:
+            signum, self.pending = self.pending, None
+            self.stopping = True
+            raise Stopped(signum)
+
+
+class Budget:
+    """A wall-clock budget: stop before a chunk that would not end before ``deadline``.
+
+    The estimate for the next chunk is the slowest chunk so far plus the slowest
+    checkpoint write, each with a 10 % margin (chunks of one run take nearly equal times).
+    """
+
+    def __init__(self, deadline: float | None):
+        self.deadline = deadline  # a time.monotonic() value, or None for no budget
+        self.chunk_s = 0.0
+        self.save_s = 0.0
+
+    def record_chunk(self, seconds: float) -> None:
+        self.chunk_s = max(self.chunk_s, seconds)
+
+    def record_save(self, seconds: float) -> None:
+        self.save_s = max(self.save_s, seconds)
+
+    def next_chunk_fits(self) -> bool:
+        """Whether the next chunk and a checkpoint after it end before the deadline."""
+        if self.deadline is None:
+            return True
+        return time.monotonic() + 1.1 * (self.chunk_s + self.save_s) < self.deadline
