@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -66,6 +66,16 @@ class Car:
     obs_size: int = NUM_SENSORS
     action_size: int = 1
     max_steps: int = 600
+    #: ``envs_jax.make`` refuses overrides outside these physical ranges
+    #: (``(lo, hi, lo_open)``; every override must also be finite and of its shape).
+    PARAM_LIMITS: ClassVar[dict] = {
+        "world_size": (0.0, None, True),
+        "speed": (0.0, None, False),
+        "dt": (0.0, None, True),
+        "sensor_max": (0.0, None, True),
+        "collision_distance": (0.0, None, False),
+        "collision_cost": (0.0, None, False),
+    }
 
     @property
     def observation_space(self) -> Box:

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -117,6 +117,23 @@ class CartPole:
     obs_size: int = 4
     action_size: int = 1
     max_steps: int = 250
+    #: ``envs_jax.make`` refuses overrides outside these physical ranges
+    #: (``(lo, hi, lo_open)``; every override must also be finite and of its shape).
+    PARAM_LIMITS: ClassVar[dict] = {
+        "gravity": (0.0, None, False),
+        "masscart": (0.0, None, True),
+        "masspole": (0.0, None, True),
+        "length": (0.0, None, True),
+        "force_mag": (0.0, None, False),
+        "tau": (0.0, None, True),
+        "x_threshold": (0.0, None, True),
+        "theta_threshold": (0.0, None, True),
+        "force_noise": (0.0, None, False),
+        "terminal_cost": (0.0, None, False),
+        "constraint_position": (0.0, None, True),
+        "safety_margin": (0.0, None, False),
+        "reset_noise": (0.0, None, False),
+    }
 
     def __post_init__(self):
         if self.variant not in VARIANTS:

@@ -33,7 +33,7 @@ Checked by ``tests/envs/test_point_circle.py`` (kinematics and eqs. 5-4/5-5 by h
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -64,6 +64,18 @@ class PointCircle:
     obs_size: int = 9
     action_size: int = 2
     max_steps: int = 65
+    #: ``envs_jax.make`` refuses overrides outside these physical ranges
+    #: (``(lo, hi, lo_open)``; every override must also be finite and of its shape).
+    PARAM_LIMITS: ClassVar[dict] = {
+        "forward_limit": (0.0, None, True),
+        "turn_limit": (0.0, None, True),
+        "size": (0.0, None, True),
+        "target_radius": (0.0, None, True),
+        "constraint_x": (0.0, None, True),
+        "safety_margin": (0.0, None, False),
+        "reset_x": (0.0, None, False),
+        "reset_y": (0.0, None, False),
+    }
 
     @property
     def observation_space(self) -> Box:

@@ -254,6 +254,28 @@ class QuadrotorEnv:
     obs_size = OBS_SIZE
     action_size = ACTION_SIZE
     max_steps = 2000  # thesis §5-1-8
+    #: ``envs_jax.make`` refuses overrides outside these physical ranges
+    #: (``(lo, hi, lo_open)``; every override must also be finite and of its shape).
+    PARAM_LIMITS = {
+        "mass": (0.0, None, True),
+        "gravity": (0.0, None, False),
+        "inertia": (0.0, None, True),
+        "arm_length": (0.0, None, True),
+        "min_thrust_ratio": (0.0, None, False),
+        "max_thrust_ratio": (0.0, None, True),
+        "kp": (0.0, None, False),
+        "kd": (0.0, None, False),
+        "kp_attitude": (0.0, None, False),
+        "kd_attitude": (0.0, None, False),
+        "quat_gain": (0.0, None, False),
+        "dt": (0.0, None, True),
+        "action_high": (0.0, None, False),
+        "helix_time": (0.0, None, True),
+        "tracking_limit": (0.0, None, True),
+        "z_limit": (0.0, None, True),
+        "safety_margin": (0.0, None, False),
+        "safety_scale": (0.0, None, False),
+    }
     observation_space = Box(
         low=np.full(OBS_SIZE, -np.inf, np.float32),
         high=np.full(OBS_SIZE, np.inf, np.float32),
