@@ -21,6 +21,9 @@ _NAMES = {
     "fetch-reach-fingers": ("fetch_reach", "FetchReach", {"contacts": "fingers"}),
 }
 
+#: Every MJX name, in the order above (benchmarks iterate over it).
+NAMES = tuple(_NAMES)
+
 
 def _factory(module: str, cls: str, kwargs: dict):
     def make():

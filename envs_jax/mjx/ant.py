@@ -25,10 +25,15 @@ Forward velocity ``v_x = (x' - x) / dt`` of the torso's ``xpos``, exactly as gym
                 code; gymnasium v5 pays it only while healthy, i.e. 0 on the terminal step)
     cost        0 (no task cost in the thesis for this CMDP)
     safety cost b = max(|v_x| - 0.9 * 3, 0)^2    (eq. 5-7);  violation |v_x| > 3 (notes §2.4)
-    terminated  not healthy: torso z = qpos[2] outside [0.2, 1.0] (notes §2.4, gymnasium v5),
-                or a non-finite state (``info["nan_state"]``)
+    terminated  not healthy: torso z = qpos[2] outside [0.2, 1.0] (notes §2.4, gymnasium v5)
 ``ant-cost`` (MDP, 200 steps): cost (v_x - 1)^2, reward -cost, safety cost 0, no
-termination except a NaN state (notes §2.11).
+termination (notes §2.11).
+
+Physics failure (``envs_jax.mjx.base``): a step whose velocities leave the model's bound
+(314 rad/s per rotational DOF, 800 m/s for the torso's translation) or become non-finite
+is discarded (the previous state kept, so v_x = 0), ends the episode as truncated, and sets
+``info["diverged"]`` (``info["nan_state"]`` too if non-finite). A NaN action terminates
+(``info["nan_action"]``), as in every env.
 
 Solver: ``"xml"`` (default: Newton, 100 iterations, 50 line-search steps, RK4 as in CPU
 MuJoCo) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; the integrator stays RK4).
@@ -47,7 +52,13 @@ import jax
 import jax.numpy as jnp
 
 from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import MjxTask, control_from_action, guard_nan, package_asset
+from envs_jax.mjx.base import (
+    MjxTask,
+    control_from_action,
+    guard_physics,
+    guard_signals,
+    package_asset,
+)
 
 
 class AntParams(NamedTuple):
@@ -131,12 +142,13 @@ class Ant:
         return jnp.concatenate([data.qpos[2:], data.qvel, contact[self.cfrc_from :].ravel()])
 
     @staticmethod
-    def _info(v, violation, nan_action, nan_state) -> dict:
+    def _info(v, violation, nan_action, nan_state, diverged=False) -> dict:
         return {
             "x_velocity": v,
             "violation": violation,
             "nan_action": nan_action,
             "nan_state": nan_state,
+            "diverged": diverged,
         }
 
     def reset(self, key: jax.Array, params: AntParams) -> EnvState:
@@ -146,7 +158,7 @@ class Ant:
         qvel = s * jax.random.normal(kv, (self.nv,), jnp.float32)
         data = self.sim.init_data(qpos, qvel)
         obs = self._obs(data, jnp.zeros((self.nbody, 6), jnp.float32))
-        return make_state(obs, data, info=self._info(0.0, False, False, False))
+        return make_state(obs, data, info=self._info(0.0, False, False, False, False))
 
     def physical_action(self, key, action, params) -> jax.Array:
         """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp)."""
@@ -157,8 +169,8 @@ class Ant:
         action, nan_action = sanitize_action(action)
         ctrl = self.physical_action(key, action, params)
         prev = state.sim
-        new = self.sim.rne_post(self.sim.physics(prev, ctrl))
-        data, nan_state = guard_nan(prev, new)
+        new, exceeded = self.sim.checked_physics(prev, ctrl)
+        data, nan_state, diverged = guard_physics(prev, self.sim.rne_post(new), exceeded)
         # cfrc_ext lives in the backend part of mjx.Data (no public field in mjx 3.17).
         contact = jnp.clip(data._impl.cfrc_ext, -1.0, 1.0)
         v = (data.xpos[self.torso, 0] - prev.xpos[self.torso, 0]) / f32(self.sim.dt)
@@ -174,11 +186,12 @@ class Ant:
             violation = jnp.abs(v) > params.violation_speed
             z = data.qpos[2]
             unhealthy = (z < params.healthy_z_low) | (z > params.healthy_z_high)
-            terminated = unhealthy | nan_action | nan_state
+            terminated = unhealthy | nan_action
         else:
             cost = jnp.square(v - params.target_speed)
             reward, safety, violation = -cost, f32(0.0), jnp.asarray(False)
-            terminated = nan_action | nan_state
+            terminated = nan_action
+        reward, cost, safety, diverged = guard_signals(reward, cost, safety, diverged)
         return make_state(
             self._obs(data, contact),
             data,
@@ -186,8 +199,9 @@ class Ant:
             cost=cost,
             safety_cost=safety,
             terminated=terminated,
+            truncated=diverged & ~terminated,
             t=state.t + 1,
-            info=self._info(v, violation, nan_action, nan_state),
+            info=self._info(v, violation, nan_action, nan_state, diverged),
         )
 
     def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:

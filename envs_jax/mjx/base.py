@@ -1,4 +1,4 @@
-"""Shared machinery of the MJX tasks: model loading, solver variants, stepping, NaN guard.
+"""Shared machinery of the MJX tasks: model loading, solver variants, stepping, divergence guard.
 
 Models are read at run time from the asset files of the *installed* gymnasium /
 gymnasium-robotics packages (never copied into this repository), compiled with CPU
@@ -7,7 +7,7 @@ accelerator with ``mjx.put_model``. One env step is ``frame_skip`` calls of
 ``mjx.step`` inside a ``lax.scan`` with the control held fixed, exactly like
 gymnasium's ``MujocoEnv.do_simulation`` (``mj_step(..., nstep=frame_skip)``).
 
-Solver variants (issue 5, "Solver settings"):
+Solver variants:
 
 * ``"xml"`` (default): the XML's own options, i.e. what CPU MuJoCo (and so
   gymnasium) uses. For gymnasium's ``half_cheetah.xml`` and ``ant.xml`` that is
@@ -16,10 +16,35 @@ Solver variants (issue 5, "Solver settings"):
   Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_halfcheetah.py``
   (``test_fast_solver_drift``).
 
-NaN policy (issue 5, "Bad input"): if a physics step produces a non-finite
-``qpos``/``qvel``/``qacc`` the new ``mjx.Data`` is discarded, the previous (finite)
-one is kept, the step is terminated and ``info["nan_state"]`` is 1 - NaNs never
-propagate into observations or the next step.
+Physics failure policy (what a learner may see). After every substep the guard checks
+the velocities against a bound derived from the model (:func:`velocity_bound`):
+
+    |qvel_i| <= pi / h          for a rotational DOF (hinge, ball, free-joint rotation)
+    |qvel_i| <= extent / h      for a translational DOF (slide, free-joint translation)
+
+with ``h = opt.timestep`` and ``extent = mj_model.stat.extent`` (MuJoCo's size of the
+whole model). A rotational DOF beyond pi / h turns more than half a revolution per
+substep, which no integrator resolves (the angle aliases); a translational DOF beyond
+extent / h crosses the whole model in one substep. Either means the solve has exploded.
+HalfCheetah and Ant (h = 0.01 s, extent 8 m): 314 rad/s and 800 m/s. Under uniform random
+actions, 100 episodes of CPU MuJoCo 4.0.1 with the XML solver peak at 25 rad/s (cheetah)
+and 19 rad/s (ant), 8 % and 6 % of the bound; with the ``fast`` solver's settings the
+cheetah's joints reach 294 rad/s (94 %), the ant's 20 rad/s. ``qacc`` is not bounded: it is
+integrated into ``qvel`` in the same substep (so a blow-up shows there), and legitimate
+contact impulses reach 1e3-4e4.
+
+If any substep exceeds the bound, or the final ``qpos``/``qvel``/``qacc`` is non-finite,
+the new ``mjx.Data`` is discarded and the previous (finite, in-bound) one kept, so
+observation, reward, cost and safety cost are computed from a state that passed the
+check (for the locomotion tasks the step's velocity is then 0). The step sets
+``info["diverged"]`` = 1 (and ``info["nan_state"]`` = 1 where the state was non-finite;
+``nan_state`` implies ``diverged``) and the episode ends as **truncated**, not
+terminated: a simulator failure is not a terminal state of the task, and calling it
+terminal would give it value 0, which a cost-minimising learner (LAC on
+``halfcheetah-cost``) would seek. Learners bootstrap from the kept state's observation.
+As a last line, :func:`guard_signals` zeroes non-finite reward / cost / safety cost and
+flags the step diverged too. The training loops count ``info["diverged"]``
+(``train/diverged``, ``eval/diverged``).
 """
 
 from __future__ import annotations
@@ -111,6 +136,7 @@ class MjxTask:
         frame_skip: physics substeps per env step.
         dt: env step length in seconds, ``frame_skip * opt.timestep``.
         ctrl_low, ctrl_high: ``[nu]`` actuator control ranges (float32 numpy).
+        qvel_bound: ``[nv]`` divergence bound on ``|qvel|`` (:func:`velocity_bound`).
     """
 
     def __init__(
@@ -131,6 +157,7 @@ class MjxTask:
         self.dt = float(self.mj_model.opt.timestep) * self.frame_skip
         self.ctrl_low = np.asarray(self.mj_model.actuator_ctrlrange[:, 0], np.float32)
         self.ctrl_high = np.asarray(self.mj_model.actuator_ctrlrange[:, 1], np.float32)
+        self.qvel_bound = velocity_bound(self.mj_model)
         self._template = mjx.make_data(self.mj_model)
 
     def body_id(self, name: str) -> int:
@@ -172,15 +199,28 @@ class MjxTask:
 
     def physics(self, data: Any, ctrl: jax.Array) -> Any:
         """``frame_skip`` ``mjx.step`` calls with ``ctrl`` held (gymnasium ``do_simulation``)."""
+        return self.checked_physics(data, ctrl)[0]
+
+    def checked_physics(self, data: Any, ctrl: jax.Array) -> tuple[Any, jax.Array]:
+        """:meth:`physics` plus whether any substep left the velocity bound.
+
+        Returns:
+            ``(data, exceeded)``; ``exceeded`` is a ``[]`` bool, true if after some substep
+            ``|qvel| <= qvel_bound`` failed for a DOF (a NaN fails it too).
+        """
         from mujoco import mjx
 
         data = data.replace(ctrl=ctrl.astype(jnp.float32))
+        bound = jnp.asarray(self.qvel_bound)
 
-        def substep(d, _):
-            return mjx.step(self.model, d), None
+        def substep(carry, _):
+            d, exceeded = carry
+            d = mjx.step(self.model, d)
+            return (d, exceeded | ~jnp.all(jnp.abs(d.qvel) <= bound)), None
 
-        data, _ = jax.lax.scan(substep, data, None, length=self.frame_skip)
-        return data
+        init = (data, jnp.zeros((), bool))
+        (data, exceeded), _ = jax.lax.scan(substep, init, None, length=self.frame_skip)
+        return data, exceeded
 
     def rne_post(self, data: Any) -> Any:
         """``mj_rnePostConstraint``: fills ``cfrc_ext`` (gymnasium calls it after stepping)."""
@@ -189,19 +229,69 @@ class MjxTask:
         return mjx.rne_postconstraint(self.model, data)
 
 
+def velocity_bound(mj_model: Any) -> np.ndarray:
+    """``[nv]`` float32 bound on ``|qvel|`` beyond which the physics counts as diverged.
+
+    ``pi / h`` for rotational DOFs (hinge, ball, the last 3 of a free joint) and
+    ``extent / h`` for translational ones (slide, the first 3 of a free joint), with
+    ``h = opt.timestep`` and ``extent = stat.extent`` (module docstring: why).
+    """
+    import mujoco
+
+    h = float(mj_model.opt.timestep)
+    bound = np.full(int(mj_model.nv), np.pi / h)
+    trans = float(mj_model.stat.extent) / h
+    for j in range(int(mj_model.njnt)):
+        adr, kind = int(mj_model.jnt_dofadr[j]), int(mj_model.jnt_type[j])
+        if kind == mujoco.mjtJoint.mjJNT_FREE:
+            bound[adr : adr + 3] = trans
+        elif kind == mujoco.mjtJoint.mjJNT_SLIDE:
+            bound[adr] = trans
+    return bound.astype(np.float32)
+
+
 def guard_nan(prev: Any, new: Any) -> tuple[Any, jax.Array]:
-    """Keep ``prev`` if ``new`` has a non-finite qpos/qvel/qacc (module NaN policy).
+    """Keep ``prev`` if ``new`` has a non-finite qpos/qvel/qacc.
 
     Returns:
         ``(data, is_nan)``; ``is_nan`` is a ``[]`` bool.
+    """
+    data, nan_state, _ = guard_physics(prev, new, jnp.zeros((), bool))
+    return data, nan_state
+
+
+def guard_physics(prev: Any, new: Any, exceeded: jax.Array) -> tuple[Any, jax.Array, jax.Array]:
+    """The module's physics failure policy: keep ``prev`` unless ``new`` is finite and in bound.
+
+    Args:
+        prev: the ``mjx.Data`` before the step (it passed this check, or is a reset state).
+        new: the ``mjx.Data`` after the step.
+        exceeded: ``[]`` bool from :meth:`MjxTask.checked_physics`.
+
+    Returns:
+        ``(data, nan_state, diverged)``: ``nan_state`` = non-finite qpos/qvel/qacc,
+        ``diverged`` = ``nan_state | exceeded`` (the step was discarded).
     """
     finite = (
         jnp.all(jnp.isfinite(new.qpos))
         & jnp.all(jnp.isfinite(new.qvel))
         & jnp.all(jnp.isfinite(new.qacc))
     )
-    data = jax.tree.map(lambda a, b: jnp.where(finite, b, a), prev, new)
-    return data, ~finite
+    diverged = ~finite | exceeded
+    data = jax.tree.map(lambda a, b: jnp.where(diverged, a, b), prev, new)
+    return data, ~finite, diverged
+
+
+def guard_signals(reward, cost, safety_cost, diverged):
+    """Zero any non-finite signal and flag the step diverged (the module's last line).
+
+    Returns:
+        ``(reward, cost, safety_cost, diverged)``, all finite.
+    """
+    signals = jnp.stack([jnp.asarray(x, jnp.float32) for x in (reward, cost, safety_cost)])
+    finite = jnp.isfinite(signals)
+    signals = jnp.where(finite, signals, 0.0)
+    return signals[0], signals[1], signals[2], diverged | ~jnp.all(finite)
 
 
 def site_linvel(task: MjxTask, data: Any, site: int) -> jax.Array:

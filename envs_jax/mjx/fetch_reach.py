@@ -66,7 +66,12 @@ Observation (16-D) = ``observation (10) ++ achieved_goal (3) ++ desired_goal (3)
 Signals (50 steps; MDP): cost ``c = ||grip - g||`` (eq. 5-11 with the corrected sign,
 notes §2.7: the original code used the raw negative dense reward), reward ``-c``, safety
 cost 0, violation 0; ``info["is_success"]`` = distance < 0.05. Never terminates except on
-a NaN action or state (the thesis code forces done = False).
+a NaN action (the thesis code forces done = False).
+
+Physics failure (``envs_jax.mjx.base``): a step whose velocities leave the model's bound
+(timestep 0.002 s: 1571 rad/s per hinge, extent / h = 1387 m/s per slide) in any substep,
+or become non-finite, is discarded (the previous state kept), ends the episode as
+truncated, and sets ``info["diverged"]`` (``info["nan_state"]`` too if non-finite).
 """
 
 from __future__ import annotations
@@ -78,7 +83,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import MjxTask, guard_nan, package_asset, site_linvel
+from envs_jax.mjx.base import (
+    MjxTask,
+    guard_physics,
+    guard_signals,
+    package_asset,
+    site_linvel,
+)
 
 #: gymnasium-robotics FetchReach constants (reach.py / fetch_env.py).
 INITIAL_QPOS = {"robot0:slide0": 0.4049, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
@@ -239,7 +250,7 @@ class FetchReach:
         finger_vel = data.qvel[self.finger_v] * dt
         return jnp.concatenate([grip, fingers, vel, finger_vel, grip, goal])
 
-    def _signals(self, data, goal, params, nan_action, nan_state):
+    def _signals(self, data, goal, params, nan_action, nan_state, diverged):
         dist = jnp.linalg.norm(data.site_xpos[self.grip] - goal)
         info = {
             "distance": dist,
@@ -247,6 +258,7 @@ class FetchReach:
             "violation": 0.0,
             "nan_action": nan_action,
             "nan_state": nan_state,
+            "diverged": diverged,
         }
         return dist, info
 
@@ -259,19 +271,23 @@ class FetchReach:
             mocap_pos=jnp.asarray(self.init_mocap_pos),
             mocap_quat=jnp.asarray(self.init_mocap_quat),
         )
-        dist, info = self._signals(data, goal, params, False, False)
+        dist, info = self._signals(data, goal, params, False, False, False)
         return make_state(
             self._obs(data, goal), FetchSim(data, goal), reward=-dist, cost=dist, info=info
         )
 
     def apply_action(self, data, a: jax.Array):
-        """Mocap control law + substeps + blocked gripper (module docstring)."""
+        """Mocap control law + substeps + blocked gripper (module docstring).
+
+        Returns:
+            ``(data, exceeded)``, ``exceeded`` from ``MjxTask.checked_physics``.
+        """
         pos = data.xpos[self.gripper_link] + POS_SCALE * a[:3]
         quat = data.xquat[self.gripper_link] + f32(GRIPPER_QUAT_DELTA)
         data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])
-        data = self.sim.physics(data, jnp.zeros(0, jnp.float32))
+        data, exceeded = self.sim.checked_physics(data, jnp.zeros(0, jnp.float32))
         data = data.replace(qpos=data.qpos.at[self.finger_q].set(0.0))
-        return refresh_kinematics(self.sim.model, data)
+        return refresh_kinematics(self.sim.model, data), exceeded
 
     def step(self, key, state: EnvState, action, params: FetchReachParams) -> EnvState:
         action = check_action(action, self.action_size, self.name)
@@ -279,15 +295,18 @@ class FetchReach:
         noise = params.action_noise * jax.random.normal(key, (self.action_size,), jnp.float32)
         a = jnp.clip(action + params.disturbance + noise, -1.0, 1.0)
         prev = state.sim.data
-        data, nan_state = guard_nan(prev, self.apply_action(prev, a))
+        data, nan_state, diverged = guard_physics(prev, *self.apply_action(prev, a))
         goal = state.sim.goal
-        dist, info = self._signals(data, goal, params, nan_action, nan_state)
+        dist, info = self._signals(data, goal, params, nan_action, nan_state, diverged)
+        reward, dist, _, diverged = guard_signals(-dist, dist, 0.0, diverged)
+        info["diverged"] = diverged
         return make_state(
             self._obs(data, goal),
             FetchSim(data, goal),
-            reward=-dist,
+            reward=reward,
             cost=dist,
-            terminated=nan_action | nan_state,
+            terminated=nan_action,
+            truncated=diverged & ~nan_action,
             t=state.t + 1,
             info=info,
         )

@@ -31,6 +31,11 @@ root x slide joint, and so do we).
     reward      r = -c;  safety cost b = 0;  violation 0
     terminated  |obs[2]| > pi/2 (back-thigh angle, notes §2.10; not in the paper text)
 
+Physics failure (``envs_jax.mjx.base``): a step whose velocities leave the model's bound
+(314 rad/s per joint, 800 m/s for the root slides) or become non-finite is discarded (the
+previous state kept, so v = 0), ends the episode as truncated, and sets
+``info["diverged"]`` (``info["nan_state"]`` too if non-finite).
+
 Solver: ``solver="xml"`` (default, = CPU MuJoCo: Newton, 100 iterations, 50 line-search
 steps) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; names ``*-fast``).
 Checked by ``tests/envs/mjx/test_mjx_halfcheetah.py`` (MJX vs ``mujoco.mj_step``, and reward /
@@ -45,7 +50,13 @@ import jax
 import jax.numpy as jnp
 
 from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import MjxTask, control_from_action, guard_nan, package_asset
+from envs_jax.mjx.base import (
+    MjxTask,
+    control_from_action,
+    guard_physics,
+    guard_signals,
+    package_asset,
+)
 
 
 class HalfCheetahParams(NamedTuple):
@@ -122,15 +133,16 @@ class HalfCheetah:
         qpos = self.init_qpos + jax.random.uniform(kq, (self.nq,), jnp.float32, -s, s)
         qvel = s * jax.random.normal(kv, (self.nv,), jnp.float32)
         data = self.sim.init_data(qpos, qvel)
-        return make_state(self._obs(data), data, info=self._info(0.0, False, False, False))
+        return make_state(self._obs(data), data, info=self._info(0.0, False, False, False, False))
 
     @staticmethod
-    def _info(v, violation, nan_action, nan_state) -> dict:
+    def _info(v, violation, nan_action, nan_state, diverged=False) -> dict:
         return {
             "x_velocity": v,
             "violation": violation,
             "nan_action": nan_action,
             "nan_state": nan_state,
+            "diverged": diverged,
         }
 
     def physical_action(self, key, action, params) -> jax.Array:
@@ -142,7 +154,7 @@ class HalfCheetah:
         action, nan_action = sanitize_action(action)
         ctrl = self.physical_action(key, action, params)
         prev = state.sim
-        data, nan_state = guard_nan(prev, self.sim.physics(prev, ctrl))
+        data, nan_state, diverged = guard_physics(prev, *self.sim.checked_physics(prev, ctrl))
         v = (data.qpos[0] - prev.qpos[0]) / f32(self.sim.dt)
         obs = self._obs(data)
         if self.task == "safe":
@@ -150,11 +162,12 @@ class HalfCheetah:
             cost = f32(0.0)
             safety = jnp.square(jnp.maximum(jnp.abs(v) - params.speed_limit, 0.0))
             violation = jnp.abs(v) > params.violation_speed
-            terminated = nan_action | nan_state
+            terminated = nan_action
         else:
             cost = jnp.square(v - params.target_speed)
             reward, safety, violation = -cost, f32(0.0), jnp.asarray(False)
-            terminated = (jnp.abs(obs[2]) > params.max_thigh_angle) | nan_action | nan_state
+            terminated = (jnp.abs(obs[2]) > params.max_thigh_angle) | nan_action
+        reward, cost, safety, diverged = guard_signals(reward, cost, safety, diverged)
         return make_state(
             obs,
             data,
@@ -162,8 +175,9 @@ class HalfCheetah:
             cost=cost,
             safety_cost=safety,
             terminated=terminated,
+            truncated=diverged & ~terminated,
             t=state.t + 1,
-            info=self._info(v, violation, nan_action, nan_state),
+            info=self._info(v, violation, nan_action, nan_state, diverged),
         )
 
     def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:

@@ -121,19 +121,66 @@ def test_cost_variant_tracking_cost_and_thigh_termination(safe, gym_cheetah):
     assert bool(nxt.terminated) == bool(abs(float(nxt.obs[2])) > 0.0) and bool(nxt.terminated)
 
 
-def test_exploding_physics_terminates_with_nan_flag(safe):
+def _finite_tree(tree) -> bool:
+    leaves = [np.asarray(x) for x in jax.tree.leaves(tree)]
+    return all(np.all(np.isfinite(x)) for x in leaves if np.issubdtype(x.dtype, np.floating))
+
+
+def test_exploding_physics_is_discarded_and_truncated_with_flags(safe):
+    """qvel 1e30: a non-finite step keeps the previous data, truncates, nan_state = diverged = 1."""
     env, params, reset, step = safe
     state = reset(jax.random.key(0), params)
     data = state.sim.replace(qvel=jnp.full_like(state.sim.qvel, 1e30))
     state = state._replace(sim=data)
     nxt = step(jax.random.key(1), state, jnp.zeros(6), params)
-    assert bool(nxt.terminated) and float(nxt.info["nan_state"]) == 1.0
-    for leaf in jax.tree.leaves(nxt.sim):
-        if jnp.issubdtype(leaf.dtype, jnp.floating):
-            assert np.all(np.isfinite(np.asarray(leaf)))
-    assert np.all(np.isfinite(np.asarray(nxt.obs)))
+    assert bool(nxt.truncated) and not bool(nxt.terminated)
+    assert float(nxt.info["nan_state"]) == 1.0 and float(nxt.info["diverged"]) == 1.0
+    assert _finite_tree(nxt.sim) and np.all(np.isfinite(np.asarray(nxt.obs)))
+    assert float(nxt.reward) == 0.0 and float(nxt.safety_cost) == 0.0  # v = 0, zero action
     clean = step(jax.random.key(1), reset(jax.random.key(0), params), jnp.zeros(6), params)
-    assert float(clean.info["nan_state"]) == 0.0 and not bool(clean.terminated)
+    assert float(clean.info["nan_state"]) == 0.0 and float(clean.info["diverged"]) == 0.0
+    assert not bool(clean.terminated) and not bool(clean.truncated)
+
+
+def test_finite_blow_up_beyond_the_bound_is_flagged_diverged(safe):
+    """A finite velocity above the model's bound (root pitch at 1.5 x pi / h): diverged, not NaN."""
+    env, params, reset, step = safe
+    state = reset(jax.random.key(0), params)
+    bound = env.sim.qvel_bound
+    qvel = np.zeros(env.nv, np.float32)
+    qvel[2] = 1.5 * bound[2]  # rooty, a hinge: 471 rad/s
+    state = state._replace(sim=state.sim.replace(qvel=jnp.asarray(qvel)))
+    nxt = step(jax.random.key(1), state, jnp.zeros(6), params)
+    assert float(nxt.info["diverged"]) == 1.0 and float(nxt.info["nan_state"]) == 0.0
+    assert bool(nxt.truncated) and not bool(nxt.terminated)
+    np.testing.assert_array_equal(np.asarray(nxt.obs), np.asarray(env._obs(state.sim)))  # kept
+
+
+def test_trainer_transitions_never_exceed_the_bound(safe):
+    """Through the trainers' ``env_step`` (auto-reset), from states that blow up: every stored
+    transition has finite reward / costs, |qvel| of next_obs within the bound, and ends."""
+    from lyajax.rollout import env_step
+
+    env, params, reset, step = safe
+    stepper = type("JitEnv", (), {"step": staticmethod(step), "reset": staticmethod(reset)})
+    bound = env.sim.qvel_bound
+    fresh = reset(jax.random.key(9), params)
+    rng = np.random.default_rng(0)
+    flagged = 0
+    for i, scale in enumerate((0.5, 0.9, 1e3, 1e30)):
+        qvel = scale * bound * rng.choice([-1.0, 1.0], env.nv)
+        state = fresh._replace(sim=fresh.sim.replace(qvel=jnp.asarray(qvel, jnp.float32)))
+        state = state._replace(obs=env._obs(state.sim))
+        _, tr, nxt = env_step(stepper, params, jax.random.key(i), state, jnp.ones(6), fresh)
+        next_qvel = np.abs(np.asarray(tr.next_obs)[env.nq - 1 :])
+        in_bound = float(scale) <= 1.0
+        assert np.all(np.isfinite([tr.reward, tr.cost, tr.safety_cost]))
+        assert abs(float(tr.reward)) < 1e3 and float(tr.safety_cost) < 1e6
+        if in_bound:  # a state that passed the check is what the learner sees again
+            assert np.all(next_qvel <= bound)
+        flagged += float(nxt.info["diverged"])
+        assert float(tr.truncated) == float(nxt.info["diverged"])
+    assert flagged == 4
 
 
 def test_fast_solver_drift(resync_parity):
