@@ -143,10 +143,12 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
 
 
 def default_train_config(env_name: str):
-    """Loop settings of the code (notes §1.0/§1.5): k = 100, m = 50, no edge buffer."""
-    from lyajax.train.off_policy import OffPolicyConfig
+    """Loop settings of the code (notes §1.0/§1.5): k = 100, m = 50, no edge buffer; parallel
+    envs per seed on MJX tasks (``lyajax.train.defaults``; ``num_envs=1`` = thesis)."""
+    from lyajax.train import defaults
 
-    return OffPolicyConfig(total_steps=600_000 if "cartpole" in env_name else 1_000_000)
+    total = 600_000 if "cartpole" in env_name else 1_000_000
+    return defaults.off_policy_config(env_name, total_steps=total)
 
 
 def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch):

@@ -1,0 +1,69 @@
+"""Env-dependent loop defaults: parallel envs per seed on costly envs (DESIGN.md §8).
+
+The agents' ``default_train_config(env_name)`` build their loop config here, so that
+``lyajax train`` on an MJX task collects from several envs per seed while keeping what the
+thesis fixes per update. Everything else (classic envs) keeps the thesis-exact single env.
+
+Off-policy (:data:`OFF_POLICY_ENVS` = 20): the iteration stays k = 100 env steps and m
+gradient steps on minibatches of 256, so the update-to-data ratio m / k, the batch size,
+warm-up, buffer size and evaluation period (all counted in env steps summed over envs) are
+the thesis's; only who takes the 100 steps changes: 20 envs x 5 steps instead of 1 x 100.
+Why 20: an iteration's time is ``100 / N`` sequential (latency-bound) env steps plus m
+sequential gradient steps. From the single-env LSAC rate on ``halfcheetah-safe-fast`` (417
+env steps/s per seed on one H100/H200, about 2 ms per env step beside 50 gradient steps of
+about 0.8 ms), N = 20 leaves 5 env steps (~10 ms) against ~40 ms of gradient steps: ~4.8x
+the single-env rate, against ~5.7x at N = 100, while the 1000 warm-up steps still reach
+50 steps (a quarter of an episode) into every env's first episode. N must divide k = 100.
+
+On-policy (:data:`ON_POLICY_ENVS` = 32, T = 64): T x N = 2048 transitions per update as in
+the thesis / baselines PPO2 (one env x 2048), with the agent's minibatch count (so minibatch
+size 64), epochs, gamma and GAE lambda unchanged. Why 32 x 64: the iteration is T
+sequential env steps plus epochs x minibatches (320) sequential SGD steps; at T = 64 the
+env part is ~64 steps against 320 SGD steps (about 93 % of the N = 64, T = 32 rate, itself
+~5x the single env on an H200, December 2026), and GAE's bootstrap at the unroll cut
+weighs (gamma lambda)^T = 0.02 at the fragment's start instead of 0.14 at T = 32.
+
+The thesis-exact loop is one option away: ``--set num_envs=1`` (off-policy) or
+``--set num_envs=1 --set unroll_length=2048`` (on-policy).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: Parallel envs per seed of the off-policy loop on costly envs (module docstring).
+OFF_POLICY_ENVS = 20
+#: Parallel envs per seed and unroll length of the on-policy loop on costly envs.
+ON_POLICY_ENVS = 32
+ON_POLICY_UNROLL = 64
+
+
+def costly(env_name: str) -> bool:
+    """Whether ``env_name`` is a costly env (an MJX task or a ``brax:`` env).
+
+    Decided by name so that building a default config never loads a MuJoCo model.
+    """
+    from envs_jax.mjx import NAMES
+
+    return env_name in NAMES or env_name.startswith("brax:")
+
+
+def off_policy_config(env_name: str, **fields: Any):
+    """An ``OffPolicyConfig`` with ``fields``, plus N parallel envs on costly envs.
+
+    ``fields`` win over the parallel default (an explicit ``num_envs`` is kept).
+    """
+    from lyajax.train.off_policy import OffPolicyConfig
+
+    base = {"num_envs": OFF_POLICY_ENVS} if costly(env_name) else {}
+    return OffPolicyConfig(**(base | fields))
+
+
+def on_policy_config(env_name: str, **fields: Any):
+    """An ``OnPolicyConfig`` with ``fields``, plus N envs x T steps on costly envs."""
+    from lyajax.train.on_policy import OnPolicyConfig
+
+    base = {}
+    if costly(env_name):
+        base = {"num_envs": ON_POLICY_ENVS, "unroll_length": ON_POLICY_UNROLL}
+    return OnPolicyConfig(**(base | fields))
