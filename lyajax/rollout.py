@@ -73,13 +73,17 @@ def reset_per_step(env: Any, mode: str = "auto") -> bool:
 
 
 class EvalStats(NamedTuple):
-    """Per-episode totals of an evaluation (leading axis: episodes)."""
+    """Per-episode totals of an evaluation (leading axis: episodes).
+
+    ``diverged``: 1 where the episode ended in a diverged physics step (``info["diverged"]``).
+    """
 
     ret: jax.Array
     cost: jax.Array
     safety_cost: jax.Array
     length: jax.Array
     violated: jax.Array
+    diverged: jax.Array
 
 
 def evaluate(
@@ -104,7 +108,9 @@ def evaluate(
         Scalars ``eval/return``, ``eval/cost``, ``eval/safety_cost`` (episode sums,
         averaged over episodes), ``eval/length`` and ``eval/violation_rate`` (fraction
         of episodes with any step where ``info["violation"] > 0``, or, for envs
-        without that flag, ``safety_cost > 0``).
+        without that flag, ``safety_cost > 0``); for envs that report
+        ``info["diverged"]`` (the MJX tasks) also ``eval/diverged``, the number of
+        episodes that ended in a diverged (discarded) physics step.
     """
     k_reset, k_run = jax.random.split(key)
     if states is None:
@@ -120,12 +126,14 @@ def evaluate(
         )
         viol = nxt.info["violation"] if "violation" in nxt.info else (nxt.safety_cost > 0)
         m = alive.astype(jnp.float32)
+        div = nxt.info["diverged"] if "diverged" in nxt.info else jnp.zeros_like(m)
         tot = EvalStats(
             ret=tot.ret + m * nxt.reward,
             cost=tot.cost + m * nxt.cost,
             safety_cost=tot.safety_cost + m * nxt.safety_cost,
             length=tot.length + m,
             violated=jnp.maximum(tot.violated, m * (viol > 0)),
+            diverged=jnp.maximum(tot.diverged, m * (div > 0)),
         )
         alive = alive & ~(nxt.terminated | nxt.truncated)
         # keep finished episodes frozen so their (possibly terminal) state is not stepped on
@@ -133,15 +141,18 @@ def evaluate(
         return (st, alive, tot), None
 
     zeros = jnp.zeros((num_episodes,), jnp.float32)
-    init = (states, jnp.ones((num_episodes,), bool), EvalStats(*([zeros] * 5)))
+    init = (states, jnp.ones((num_episodes,), bool), EvalStats(*([zeros] * 6)))
     (_, _, tot), _ = jax.lax.scan(one_step, init, jax.random.split(k_run, max_steps))
-    return {
+    out = {
         "eval/return": tot.ret.mean(),
         "eval/cost": tot.cost.mean(),
         "eval/safety_cost": tot.safety_cost.mean(),
         "eval/length": tot.length.mean(),
         "eval/violation_rate": tot.violated.mean(),
     }
+    if "diverged" in states.info:  # static: info keys are fixed per env
+        out["eval/diverged"] = tot.diverged.sum()
+    return out
 
 
 def _bcast(mask: jax.Array, x: jax.Array) -> jax.Array:

@@ -202,6 +202,14 @@ def evaluate_agent(
     )
 
 
+def diverged_count(stepped: Any) -> jax.Array | None:
+    """``[]`` float32 number of ``[N]`` stepped envs with ``info["diverged"]`` set, or ``None``
+    for envs that do not report it (a static, trace-time decision: info keys are fixed)."""
+    if "diverged" not in stepped.info:
+        return None
+    return jnp.sum(stepped.info["diverged"] > 0).astype(jnp.float32)
+
+
 def step_metrics(reward: jax.Array, cost: jax.Array, safety_cost: jax.Array) -> dict:
     """The per-step signal means under their stable names (:data:`STEP_NAMES`)."""
     return dict(zip(STEP_NAMES, (reward, cost, safety_cost)))

@@ -16,6 +16,8 @@ EVAL_SAFETY_COST = "eval/safety_cost"
 EVAL_VIOLATION_RATE = "eval/violation_rate"
 EVAL_LENGTH = "eval/length"
 EVAL_NAMES = (EVAL_RETURN, EVAL_COST, EVAL_SAFETY_COST, EVAL_VIOLATION_RATE, EVAL_LENGTH)
+# evaluation episodes that ended in a diverged physics step (envs with info["diverged"] only)
+EVAL_DIVERGED = "eval/diverged"
 
 # --- training (means over the gradient steps of one evaluation chunk) --------------
 LYAPUNOV_LOSS = "train/lyapunov_loss"
@@ -37,6 +39,9 @@ BUFFER_SIZE = "train/buffer_size"
 STEP_COST = "train/step_cost"
 STEP_SAFETY_COST = "train/step_safety_cost"
 STEP_REWARD = "train/step_reward"
+# training env steps (summed over a seed's envs) in the chunk whose physics diverged and was
+# discarded (info["diverged"]); present only for envs that report it (the MJX tasks)
+DIVERGED = "train/diverged"
 
 
 def masked_mean(stacked: dict[str, jax.Array], mask: jax.Array) -> dict[str, jax.Array]:

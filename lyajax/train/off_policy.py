@@ -226,21 +226,23 @@ def _collect_step(spec: LoopSpec, fresh, carry: OffPolicyCarry, key):
     ``fresh``: ``[N]`` reset states for the episodes that end, or ``None`` (reset per step).
 
     Returns:
-        ``(carry, (reward, cost, safety_cost))``, the step's ``[]`` means over envs.
+        ``(carry, (reward, cost, safety_cost, diverged))``: the step's ``[]`` means over envs
+        and its count of diverged envs (``None`` for envs without ``info["diverged"]``).
     """
     cfg = spec.config
     k_act, k_rand, k_env = jax.random.split(key, 3)
     acts, _ = loop_parts.act_envs(spec, k_act, carry.agent, carry.env.obs)
     rand = jax.random.uniform(k_rand, acts.shape, jnp.float32, -1.0, 1.0)
     acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
-    env_state, tr, _ = loop_parts.step_envs(spec, k_env, carry.env, acts, fresh)
+    env_state, tr, stepped = loop_parts.step_envs(spec, k_env, carry.env, acts, fresh)
     buf = buffers.replay_add(carry.buffer, tr)
     edge = carry.edge
     if edge is not None:
         edge = buffers.edge_add(edge, tr, tr.safety_cost > 0)
     env_steps = carry.env_steps + cfg.num_envs
     carry = carry._replace(env=env_state, buffer=buf, edge=edge, env_steps=env_steps)
-    return carry, (tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean())
+    diverged = loop_parts.diverged_count(stepped)
+    return carry, (tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean(), diverged)
 
 
 def _sample_batch(config: OffPolicyConfig, key, carry: OffPolicyCarry) -> OffPolicyBatch:
@@ -283,8 +285,9 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     """Collect k env steps, then take m gradient steps (after warm-up).
 
     Returns:
-        ``(carry, (stats, ready))``: ``stats`` the iteration's ``[]`` metrics, ``ready``
-        whether its update was applied.
+        ``(carry, (stats, ready, diverged))``: ``stats`` the iteration's ``[]`` metrics,
+        ``ready`` whether its update was applied, ``diverged`` its ``[]`` count of diverged
+        env steps (``None`` if the env does not report divergence).
     """
     cfg = spec.config
     key, k_col, k_upd = jax.random.split(carry.key, 3)
@@ -296,7 +299,7 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     )
     carry = carry._replace(env=env_state, eval_start=eval_start)
     collect = functools.partial(_collect_step, spec, fresh)
-    carry, step_stats = jax.lax.scan(
+    carry, (*step_stats, diverged) = jax.lax.scan(
         collect, carry, jax.random.split(k_col, cfg.env_steps_per_iter)
     )
     ready = (carry.env_steps >= cfg.warmup_steps) & (carry.buffer.rows >= max(cfg.horizon, 1))
@@ -305,21 +308,25 @@ def _iteration(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     stats = M.mean(upd)
     stats[M.LEARNING_RATE_SCALE] = lr_scale
     stats.update(loop_parts.step_metrics(*(s.mean() for s in step_stats)))
-    return carry._replace(agent=agent_state), (stats, ready)
+    diverged = None if diverged is None else diverged.sum()
+    return carry._replace(agent=agent_state), (stats, ready, diverged)
 
 
 def _chunk(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     """``iters_per_eval`` iterations, then one evaluation; the chunk's ``[]`` metrics.
 
     ``train/...`` agent metrics average over the iterations that updated; the per-step
-    signal means over all of them.
+    signal means over all of them; ``train/diverged`` sums the chunk's diverged env steps.
     """
     cfg = spec.config
     iteration = functools.partial(_iteration, spec)
-    carry, (stats, ready) = jax.lax.scan(iteration, carry, None, length=cfg.iters_per_eval)
+    scan = jax.lax.scan(iteration, carry, None, length=cfg.iters_per_eval)
+    carry, (stats, ready, diverged) = scan
     out = M.masked_mean({k: v for k, v in stats.items() if k.startswith("train/")}, ready)
     for k in loop_parts.STEP_NAMES:
         out[k] = stats[k].mean()
+    if diverged is not None:
+        out[M.DIVERGED] = diverged.sum()
     key, evals = loop_parts.evaluate_agent(
         spec, carry.key, carry.agent, cfg.eval_episodes, spec.env.max_steps, carry.eval_start
     )

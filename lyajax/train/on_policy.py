@@ -29,7 +29,9 @@ Metrics per chunk: ``eval/return``, ``eval/cost``, ``eval/safety_cost``,
 ``train/...`` means over the chunk's iterations, ``train/lr_scale``,
 ``train/step_reward``, ``train/step_cost``, ``train/step_safety_cost`` (per-step means),
 ``train/episode_return``, ``train/episode_safety_cost``, ``train/episodes`` (over the
-episodes that ended in the chunk) and ``env_steps`` (names of ``lyajax.train.metrics``).
+episodes that ended in the chunk), ``env_steps`` (names of ``lyajax.train.metrics``) and, for
+envs that report ``info["diverged"]`` (the MJX tasks), ``train/diverged`` (diverged env steps
+in the chunk, summed over envs) and ``eval/diverged``.
 """
 
 from __future__ import annotations
@@ -143,21 +145,22 @@ def _collect_step(spec: LoopSpec, agent_state, fresh, c, key):
             with ``ended`` = (return sum, safety-cost sum, count) of ended episodes.
 
     Returns:
-        ``(c, (transitions [N], extras))``.
+        ``(c, (transitions [N], extras, diverged))``, ``diverged`` the step's ``[]`` count of
+        diverged envs (``None`` for envs without ``info["diverged"]``).
     """
     env_state, ep_ret, ep_safe, ended = c
     k_act, k_env = jax.random.split(key)
     actions, extras = loop_parts.act_envs(spec, k_act, agent_state, env_state.obs)
-    env_state, tr, _ = loop_parts.step_envs(spec, k_env, env_state, actions, fresh)
+    env_state, tr, stepped = loop_parts.step_envs(spec, k_env, env_state, actions, fresh)
     done = jnp.maximum(tr.terminated, tr.truncated)
     ep_ret, ep_safe = ep_ret + tr.reward, ep_safe + tr.safety_cost
     ended = ended + jnp.stack([jnp.sum(done * ep_ret), jnp.sum(done * ep_safe), jnp.sum(done)])
     ep_ret, ep_safe = ep_ret * (1.0 - done), ep_safe * (1.0 - done)
-    return (env_state, ep_ret, ep_safe, ended), (tr, extras)
+    return (env_state, ep_ret, ep_safe, ended), (tr, extras, loop_parts.diverged_count(stepped))
 
 
 def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
-    """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``).
+    """T steps in N envs -> (carry, Rollout, ended-episode sums ``[3]``, diverged count).
 
     With per-iteration resets (``OnPolicyConfig.reset_mode``) one batch of reset states is
     drawn before the unroll: N serve every episode end in it, E the next evaluation, and
@@ -171,7 +174,7 @@ def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
     init_c = (env_state, carry.episode_return, carry.episode_safety_cost, jnp.zeros(3, jnp.float32))
     step = functools.partial(_collect_step, spec, carry.agent_state, fresh)
     keys = jax.random.split(key, spec.config.unroll_length)
-    (env_state, ep_ret, ep_safe, ended), (trs, extras) = jax.lax.scan(step, init_c, keys)
+    (env_state, ep_ret, ep_safe, ended), (trs, extras, div) = jax.lax.scan(step, init_c, keys)
     count = ended[2]
     rollout = Rollout(
         transitions=trs,
@@ -186,7 +189,7 @@ def _collect(spec: LoopSpec, carry: OnPolicyCarry, key):
         episode_safety_cost=ep_safe,
         eval_start=eval_start,
     )
-    return carry, rollout, ended
+    return carry, rollout, ended, (None if div is None else div.sum())
 
 
 def _lr_scale(config: OnPolicyConfig, iteration: jax.Array) -> jax.Array:
@@ -200,26 +203,30 @@ def _iteration(spec: LoopSpec, carry: OnPolicyCarry, _=None):
     """Collect one rollout and hand it to ``agent.update``.
 
     Returns:
-        ``(carry, (metrics, ended))``: the iteration's ``[]`` metrics and ``[3]`` sums.
+        ``(carry, (metrics, ended, diverged))``: the iteration's ``[]`` metrics, ``[3]``
+        sums and ``[]`` diverged env steps (``None`` if the env does not report them).
     """
     key, k_roll, k_upd = jax.random.split(carry.key, 3)
     lr_scale = _lr_scale(spec.config, carry.iteration)
-    carry, rollout, ended = _collect(spec, carry._replace(key=key), k_roll)
+    carry, rollout, ended, diverged = _collect(spec, carry._replace(key=key), k_roll)
     agent_state, metrics = spec.agent.update(k_upd, carry.agent_state, rollout, lr_scale)
     carry = carry._replace(agent_state=agent_state, iteration=carry.iteration + 1)
     tr = rollout.transitions
     metrics = dict(metrics)
     metrics[M.LEARNING_RATE_SCALE] = lr_scale
     metrics.update(loop_parts.step_metrics(tr.reward.mean(), tr.cost.mean(), tr.safety_cost.mean()))
-    return carry, (metrics, ended)
+    return carry, (metrics, ended, diverged)
 
 
 def _chunk(spec: LoopSpec, carry: OnPolicyCarry, _=None):
     """``iterations_per_eval`` iterations, then one evaluation; the chunk's ``[]`` metrics."""
     cfg = spec.config
     iteration = functools.partial(_iteration, spec)
-    carry, (metrics, ended) = jax.lax.scan(iteration, carry, None, length=cfg.iterations_per_eval)
+    scan = jax.lax.scan(iteration, carry, None, length=cfg.iterations_per_eval)
+    carry, (metrics, ended, diverged) = scan
     metrics = M.mean(metrics)
+    if diverged is not None:
+        metrics[M.DIVERGED] = diverged.sum()
     ended = jnp.sum(ended, axis=0)
     metrics["train/episode_return"] = ended[0] / jnp.maximum(ended[2], 1.0)
     metrics["train/episode_safety_cost"] = ended[1] / jnp.maximum(ended[2], 1.0)

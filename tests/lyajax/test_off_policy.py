@@ -97,6 +97,7 @@ def test_metrics_names_and_shapes(trainer, one_shot):
     # the first chunk is pure warm-up: no update, metrics reduce to 0, lambda untouched
     assert float(m[M.LYAPUNOV_LOSS][0]) == 0.0 and float(m[M.LYAPUNOV_LOSS][1]) > 0.0
     assert all(np.isfinite(np.asarray(v)).all() for v in m.values())
+    assert M.DIVERGED not in m and M.EVAL_DIVERGED not in m  # the env has no info["diverged"]
 
 
 def test_transfer_guard(jitted):

@@ -92,6 +92,7 @@ def test_shapes_and_metric_names(trainer, seeds_result):
     np.testing.assert_array_equal(np.asarray(metrics["env_steps"]), [128, 256])
     # 4 iterations in all, the lr scale at the start of each: 1, .75 | .5, .25
     np.testing.assert_allclose(np.asarray(metrics["train/lr_scale"]), [0.875, 0.375])
+    assert "train/diverged" not in metrics and "eval/diverged" not in metrics  # no such flag
 
 
 def test_no_host_transfers_and_deterministic(train_fn, seeds_result):
