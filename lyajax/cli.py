@@ -1,4 +1,4 @@
-"""The ``lyajax`` command line: list environments and algorithms, train, plot.
+"""The lyajax command line: list environments and algorithms, train and plot runs.
 
 ``lyajax train`` builds one trainer for all seeds (``vmap``), compiles its chunked form
 once, and drives it from the host: after every compiled chunk it appends the chunk's
@@ -33,6 +33,11 @@ from lyajax.fingerprint import check_fingerprint
 
 STEPS_FIELDS = ("total_steps", "total_env_steps", "num_steps", "steps")
 INT32_MAX = 2**31 - 1  # JAX counts steps in int32
+TRAIN_EPILOG = (
+    "exit status: 0 finished (or stopped by --max-chunks/--time-limit, with a checkpoint), "
+    "2 bad input (nothing written), 1 training diverged, 130/143/138 stopped by "
+    "SIGINT/SIGTERM/SIGUSR1 (checkpoint written; continue with --resume RUN_DIR)"
+)
 
 
 class Built(NamedTuple):
@@ -222,7 +227,11 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
     except ImportError:
         raise ValueError(f"algorithm {algo!r} is not implemented yet; see `lyajax list`") from None
     if env_name not in envs_jax.names():
-        raise ValueError(f"unknown environment {env_name!r}; known: {', '.join(envs_jax.names())}")
+        close = difflib.get_close_matches(env_name, envs_jax.names(), n=2)
+        hint = f" (did you mean {' or '.join(close)}?)" if close else ""
+        raise ValueError(
+            f"unknown environment {env_name!r}{hint}; known: {', '.join(envs_jax.names())}"
+        )
     family = mod.FAMILY
     configs = _default_configs(mod, env_name, family)
     changes, env_overrides = parse_sets(sets, configs)
@@ -428,7 +437,12 @@ def make_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list environments and algorithms").set_defaults(fn=cmd_list)
 
-    t = sub.add_parser("train", help="train one algorithm on one env over several seeds")
+    t = sub.add_parser(
+        "train",
+        help="train one algorithm on one env over several seeds",
+        description="Train one algorithm on one env over several seeds (one compiled program).",
+        epilog=TRAIN_EPILOG,
+    )
     t.add_argument("--algo", help="algorithm (see `lyajax list`)")
     t.add_argument("--env", help="environment (see `lyajax list`)")
     t.add_argument("--seeds", help="seeds, e.g. 0-9 or 0,3,5 (default 0)")
