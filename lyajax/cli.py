@@ -352,7 +352,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if summary["finished"]:
         plotting.plot_run(run_dir)
     steps = summary["evals_done"] * record["steps_per_eval"]
-    early = f" (stopped early by {summary['stopped_by']}; checkpoint written; resume with: "
+    saved = "checkpoint written" if (run_dir / runs.CHECKPOINT).exists() else "no chunk ran"
+    early = f" (stopped early by {summary['stopped_by']}; {saved}; resume with: "
     print(
         f"{desc}: {len(seeds)} seed(s), {steps} env steps each, "
         f"compile {summary['compile_s']:.1f} s, run {summary['run_s']:.1f} s -> {run_dir}"

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 
 from lyajax import runs, stopping
 from lyajax.fingerprint import check_fingerprint
+from lyajax.train import divergence
 
 # Compiled chunk programs, kept for the life of the process so that repeated in-process
 # calls (tests, notebooks, --max-chunks then --resume) compile once. Keyed by the trainer
@@ -241,9 +242,9 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
             if not budget.next_chunk_fits():
                 stopped_by = "--time-limit"
                 break
-            t_chunk = time.monotonic()
+            t_chunk = budget.clock()
             loop.step(final=loop.done + chunk_evals == n_evals)
-            budget.record_chunk(time.monotonic() - t_chunk)
+            budget.record_chunk(budget.clock() - t_chunk)
             bar.update(loop.done * spe, loop.last)
             chunks += 1
         loop.save()
@@ -304,6 +305,9 @@ class _Loop:
                 f"metric {bad[0]} became non-finite for seed {bad[1]} at env step {bad[2]}; "
                 f"stopped: {self.run_dir / runs.METRICS} keeps every row so far, {where}"
             )
+        too_many = divergence.rate_error(m, self.seeds, steps, self.spe, self.run_dir)
+        if too_many:  # diverged physics above 1 % of a chunk's steps (lyajax.train.divergence)
+            raise DivergedError(f"{too_many}; stopped: {self.run_dir / runs.METRICS} has every row")
         self.last = m
         self.state = (new_carry, self.done + self.chunk_evals)
         if final or time.perf_counter() - self.last_save >= self.checkpoint_secs:
@@ -316,12 +320,12 @@ class _Loop:
         """
         carry, done = self.state
         if done > self.saved:
-            t0 = time.monotonic()
+            t0 = self.budget.clock()
             meta = {"evals_done": done, "fingerprint": self.fingerprint}
             with self.guard.critical():
                 runs.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, meta)
                 self.saved, self.last_save = done, time.perf_counter()
-            self.budget.record_save(time.monotonic() - t0)
+            self.budget.record_save(self.budget.clock() - t0)
 
 
 def _progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):

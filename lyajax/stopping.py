@@ -92,6 +92,8 @@ class Budget:
     checkpoint write, each with a 10 % margin (chunks of one run take nearly equal times).
     """
 
+    clock = staticmethod(time.monotonic)  # the clock of ``deadline`` (tests replace it)
+
     def __init__(self, deadline: float | None):
         self.deadline = deadline  # a time.monotonic() value, or None for no budget
         self.chunk_s = 0.0
@@ -107,4 +109,4 @@ class Budget:
         """Whether the next chunk and a checkpoint after it end before the deadline."""
         if self.deadline is None:
             return True
-        return time.monotonic() + 1.1 * (self.chunk_s + self.save_s) < self.deadline
+        return self.clock() + 1.1 * (self.chunk_s + self.save_s) < self.deadline
