@@ -1,0 +1,86 @@
+"""Signals against a real run: SIGTERM, SIGINT and SIGKILL, then ``--resume``.
+
+A tiny SAC run on cartpole-cost (2 seeds, 20 chunks) in a subprocess gets the signal once
+its metrics show two finished chunks. It must stop with the documented exit status, a
+checkpoint and the resume command (SIGKILL: with whatever checkpoint it had), and the
+resumed run must equal the uninterrupted one bit for bit. The subprocesses share a
+compile cache, so only the first one compiles (about 12 s on 2 CPU cores). SIGUSR1 takes
+the same path as SIGTERM; ``test_resume`` checks it in-process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from lyajax import runs
+from tests.test_cli import TINY
+
+STEPS = ["--steps", "10000", "--seeds", "0,1"]  # 20 chunks of 500 steps
+EXPECTED = {signal.SIGTERM: 143, signal.SIGINT: 130, signal.SIGKILL: -9}
+
+
+def _train(cache, *extra):
+    cmd = [sys.executable, "-m", "lyajax.cli", "train", "--no-progress"]
+    return cmd + ["--compile-cache", str(cache), *extra]
+
+
+def _rows(path) -> int:
+    try:
+        return max(0, len(path.read_text().splitlines()) - 1)
+    except OSError:
+        return 0
+
+
+def _interrupt(cmd, out, sig, env) -> tuple[int, str]:
+    """Start ``cmd``, send ``sig`` once two chunks (4 rows) are in metrics.csv."""
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while _rows(out / runs.METRICS) < 4 and proc.poll() is None:
+        assert time.monotonic() - t0 < 240, "the run did not start"
+        time.sleep(0.005)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=240)
+    return proc.returncode, err.decode()
+
+
+def _same_run(a, b) -> None:
+    ta, tb = runs.read_metrics(a / runs.METRICS), runs.read_metrics(b / runs.METRICS)
+    assert ta.keys() == tb.keys()
+    for k in ta:
+        np.testing.assert_array_equal(ta[k], tb[k], err_msg=k)
+    with np.load(a / runs.PARAMS) as za, np.load(b / runs.PARAMS) as zb:
+        assert za.files == zb.files
+        for f in za.files:
+            np.testing.assert_array_equal(za[f], zb[f], err_msg=f)
+
+
+@pytest.mark.slow
+def test_signals_then_resume_equal_the_uninterrupted_run(tmp_path):
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    cache = tmp_path / "xla"
+    base = ["--algo", "sac", "--env", "cartpole-cost", *STEPS, *TINY]
+    full = tmp_path / "full"
+    done = subprocess.run(_train(cache, *base, "--out", str(full)), env=env, capture_output=True)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    for sig, code in EXPECTED.items():
+        out = tmp_path / sig.name
+        # SIGKILL cannot be caught: only the checkpoints written so far survive it
+        secs = "0" if sig == signal.SIGKILL else "1e9"
+        cmd = _train(cache, *base, "--out", str(out), "--checkpoint-secs", secs)
+        rc, err = _interrupt(cmd, out, sig, env)
+        assert rc == code, err[-2000:]
+        assert (out / runs.CHECKPOINT).exists() and not (out / runs.PARAMS).exists()
+        if sig != signal.SIGKILL:
+            assert f"stopped by {sig.name} at env step" in err, err[-2000:]
+            assert f"resume with: lyajax train --resume {out}" in err
+        assert not list(out.glob(".*tmp*")) or sig == signal.SIGKILL
+        resumed = subprocess.run(_train(cache, "--resume", str(out)), env=env, capture_output=True)
+        assert resumed.returncode == 0, resumed.stderr.decode()[-2000:]
+        _same_run(full, out)
