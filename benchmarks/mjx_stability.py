@@ -21,10 +21,17 @@ rewritten after each name (and every ``--save-every`` seconds within one), so a 
 keeps its finished rows. ``--fast-iterations`` / ``--fast-ls-iterations`` change the
 ``*-fast`` solver variant (``envs_jax.mjx.base.SOLVERS["fast"]``) for trying settings.
 
-GPU: ``python -m benchmarks.mjx_stability --steps 10000000 --max-seconds 30 --out
-benchmarks/results/mjx_stability.json``. CPU smoke run: ``--tiny`` (4 envs, 40 steps, one
-name unless ``--names``). Any registered env name is accepted (classic envs have no bound:
-their ``peak_qvel_ratio`` is null). Imports jax, numpy, mujoco(-mjx) and the repository only.
+One compiled call is ``--num-envs x --unroll`` env steps (4096 x 50 = 204 800 by default);
+the ``--max-seconds`` cap is checked between calls, so a call of a slow solver (``ant-safe``:
+~14 k env steps/s at 4096 envs on one H100, December 2026) may overrun it by one call.
+GPU, about 4 minutes on one H100 (compiles ~12-40 s per name)::
+
+    python -m benchmarks.mjx_stability --names halfcheetah-safe-fast ant-safe-fast \
+        halfcheetah-safe ant-safe --max-seconds 25 --out benchmarks/results/mjx_stability.json
+
+CPU smoke run: ``--tiny`` (4 envs, 40 steps, one name unless ``--names``). Any registered
+env name is accepted (classic envs have no bound: their ``peak_qvel_ratio`` is null).
+Needs only jax, mujoco, mujoco-mjx, gymnasium (its model files) and this repository.
 """
 
 from __future__ import annotations
@@ -188,7 +195,7 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=10_000_000, help="env steps per name (budget)")
     p.add_argument("--max-seconds", type=float, default=None, help="run time cap per name")
     p.add_argument("--num-envs", type=int, default=4096, help="vmapped envs")
-    p.add_argument("--unroll", type=int, default=200, help="steps per compiled call")
+    p.add_argument("--unroll", type=int, default=50, help="steps per env per compiled call")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save-every", type=float, default=10.0, help="seconds between rewrites")
     p.add_argument("--fast-iterations", type=int, default=None, help="'fast' variant iterations")
