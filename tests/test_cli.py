@@ -126,7 +126,8 @@ def test_train_writes_run_dir(fake, tmp_path):
     assert list(table)[:4] == ["seed", "env_steps", "eval/cost", "eval/return"]
     assert len(table["seed"]) == 3 * 6
     np.testing.assert_array_equal(np.unique(table["env_steps"]), np.arange(1, 7) * 100)
-    # seed 1 of a 3-seed run equals seed 1 trained alone (vmapped seeds = separate runs)
+    # the fake trainer has no batched matmuls, so here even the seed count does not matter;
+    # what holds for real agents is in test_real_seed_depends_on_count_not_companions
     rc, alone = train(tmp_path, "--seeds", "1", "--set", "lr=0.2", name="alone")
     t1 = runs.read_metrics(alone / runs.METRICS)
     np.testing.assert_array_equal(t1["eval/cost"], table["eval/cost"][table["seed"] == 1])
@@ -169,8 +170,10 @@ def test_max_chunks_always_checkpoints(fake, tmp_path, capsys):
     rc, part = train(tmp_path, "--max-chunks", "2", "--checkpoint-secs", "1e9")
     assert rc == 0 and (part / runs.CHECKPOINT).exists() and not (part / runs.PARAMS).exists()
     assert runs.read_checkpoint_meta(part / runs.CHECKPOINT)["evals_done"] == 2
-    assert f"stopped early by --max-chunks; checkpoint written; resume with: lyajax train " \
+    assert (
+        f"stopped early by --max-chunks; checkpoint written; resume with: lyajax train "
         f"--resume {part}" in capsys.readouterr().out
+    )
 
 
 def test_resume_without_checkpoint_starts_again(fake, tmp_path, capsys):
@@ -303,6 +306,28 @@ def test_real_train_resume_bit_identical(tmp_path):
         assert za.files == zb.files and any("actor" in f for f in za.files)
         for f in za.files:
             np.testing.assert_array_equal(za[f], zb[f], err_msg=f)
+
+
+@pytest.mark.slow
+def test_real_seed_depends_on_count_not_companions(tmp_path):
+    """SAC: seed 0 of --seeds 0,1 == of --seeds 1,0 == of --seeds 0,2, bit for bit.
+
+    Same build request and seed count as the test above: its compiled program is reused.
+    (Alone or among 3 seeds the numbers differ in the last bits from the first evaluations
+    on: the batch size changes XLA's matmul kernels; README "Command line".)
+    """
+    base = ["train", "--algo", "sac", "--env", "cartpole-cost", "--steps", "1500"]
+    base += ["--no-progress"] + TINY
+    tables = {}
+    for seeds in ("0,1", "1,0", "0,2"):
+        out = tmp_path / seeds.replace(",", "_")
+        assert cli.main(base + ["--seeds", seeds, "--out", str(out)]) == 0
+        table = runs.read_metrics(out / runs.METRICS)
+        tables[seeds] = {k: v[table["seed"] == 0] for k, v in table.items()}
+    assert np.isfinite(tables["0,1"]["train/critic_loss"]).all()
+    for seeds in ("1,0", "0,2"):
+        for k, v in tables["0,1"].items():
+            np.testing.assert_array_equal(v, tables[seeds][k], err_msg=f"{seeds} {k}")
 
 
 def test_train_rejects_more_devices_than_exist(tmp_path, capsys):
