@@ -427,6 +427,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from lyajax import plotting
 
     out = args.out or Path(args.run_dirs[0]) / f"{args.metric.replace('/', '_')}.png"
+    parent = next(p for p in Path(out).absolute().parents if p.exists())
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out}: {parent} is not a writable directory")
     path = plotting.plot_runs(args.run_dirs, out, metric=args.metric, labels=args.labels)
     print(f"wrote {path}")
     return 0

@@ -1,4 +1,4 @@
-"""A tqdm progress bar updated between compiled chunks (issue 3 §5).
+"""A tqdm progress bar updated between compiled chunks.
 
 It shows env steps per seed (all seeds advance together under ``vmap``), the rate in
 env steps per second per seed, the total seed-steps per second, and the latest

@@ -1,6 +1,6 @@
 """Run directories: ``config.json``, ``metrics.csv``, checkpoints and final parameters.
 
-A run directory written by ``lyajax train`` holds (DESIGN.md §1, issue 3 §5):
+A run directory written by ``lyajax train`` holds:
 
 - ``config.json``   algorithm, env, seeds, every config field, versions (written first);
 - ``metrics.csv``   one row per seed x evaluation: ``seed``, ``env_steps``, then metric names;

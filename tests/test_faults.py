@@ -96,6 +96,7 @@ CASES = [
     (["train", "--resume", "{dir}"], "config.json not found"),
     # plot
     (["plot", "{out}"], "metrics.csv not found"),
+    (["plot", "{dir}", "--out", "{file}/x.png"], "file is not a writable directory"),
 ]  # fmt: skip
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -123,3 +125,39 @@ def test_save_params(tmp_path):
     with np.load(tmp_path / runs.PARAMS) as z:
         assert sorted(z.files) == ["['actor'][0]['b']", "['actor'][0]['w']", "['log_alpha']"]
         np.testing.assert_array_equal(z["['actor'][0]['w']"], np.ones((2, 3)))
+
+
+def test_seeds_within_uint32():
+    assert runs.parse_seeds(str(runs.MAX_SEED)) == [2**32 - 1]
+    with pytest.raises(ValueError, match=r"seed 4294967296 is outside the allowed range \[0, "):
+        runs.parse_seeds("0,4294967296")
+
+
+def test_out_dir_below_a_file(tmp_path):
+    (tmp_path / "f").write_text("")
+    with pytest.raises(runs.RunDirError, match="is a file, not a directory"):
+        runs.check_out_dir(tmp_path / "f" / "a" / "b")
+    with pytest.raises(runs.RunDirError, match="is a file"):
+        runs.prepare_run_dir(tmp_path / "f" / "a")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+def test_remove_stale_temps(tmp_path):
+    dead = tmp_path / f".{runs.CHECKPOINT}.tmp999999999"
+    ours = tmp_path / f".{runs.METRICS}.tmp{os.getpid()}"
+    alive = tmp_path / f".{runs.CONFIG}.tmp{os.getppid()}"
+    other = tmp_path / ".notes.txt.tmp1"  # not a run file: never touched
+    for p in (dead, ours, alive, other):
+        p.write_bytes(b"")
+    assert sorted(runs.remove_stale_temps(tmp_path)) == sorted([dead, ours])
+    assert alive.exists() and other.exists()
+    assert runs.remove_stale_temps(tmp_path, any_pid=True) == [alive]
+
+
+def test_read_resume_config_names_missing_keys(tmp_path):
+    (tmp_path / runs.CONFIG).write_text('{"algo": "sac"}')
+    with pytest.raises(runs.RunDirError, match="lacks 'env', 'sets'"):
+        runs.read_resume_config(tmp_path)
+    (tmp_path / runs.CONFIG).write_text("[1, 2]")
+    with pytest.raises(runs.RunDirError, match="expected a JSON object"):
+        runs.read_config(tmp_path)
