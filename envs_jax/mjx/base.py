@@ -250,16 +250,6 @@ def velocity_bound(mj_model: Any) -> np.ndarray:
     return bound.astype(np.float32)
 
 
-def guard_nan(prev: Any, new: Any) -> tuple[Any, jax.Array]:
-    """Keep ``prev`` if ``new`` has a non-finite qpos/qvel/qacc.
-
-    Returns:
-        ``(data, is_nan)``; ``is_nan`` is a ``[]`` bool.
-    """
-    data, nan_state, _ = guard_physics(prev, new, jnp.zeros((), bool))
-    return data, nan_state
-
-
 def guard_physics(prev: Any, new: Any, exceeded: jax.Array) -> tuple[Any, jax.Array, jax.Array]:
     """The module's physics failure policy: keep ``prev`` unless ``new`` is finite and in bound.
 

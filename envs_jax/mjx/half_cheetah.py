@@ -32,9 +32,9 @@ root x slide joint, and so do we).
     terminated  |obs[2]| > pi/2 (back-thigh angle, notes §2.10; not in the paper text)
 
 Physics failure (``envs_jax.mjx.base``): a step whose velocities leave the model's bound
-(314 rad/s per joint, 800 m/s for the root slides) or become non-finite is discarded (the
-previous state kept, so v = 0), ends the episode as truncated, and sets
-``info["diverged"]`` (``info["nan_state"]`` too if non-finite).
+(314 rad/s per hinge, rooty included; 800 m/s for the rootx / rootz slides) in any substep,
+or become non-finite, is discarded (the previous state kept, so v = 0), ends the episode as
+truncated, and sets ``info["diverged"]`` (``info["nan_state"]`` too if non-finite).
 
 Solver: ``solver="xml"`` (default, = CPU MuJoCo: Newton, 100 iterations, 50 line-search
 steps) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; names ``*-fast``).
