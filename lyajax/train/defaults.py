@@ -8,12 +8,15 @@ Off-policy (:data:`OFF_POLICY_ENVS` = 20): the iteration stays k = 100 env steps
 gradient steps on minibatches of 256, so the update-to-data ratio m / k, the batch size,
 warm-up, buffer size and evaluation period (all counted in env steps summed over envs) are
 the thesis's; only who takes the 100 steps changes: 20 envs x 5 steps instead of 1 x 100.
-Why 20: an iteration's time is ``100 / N`` sequential (latency-bound) env steps plus m
-sequential gradient steps. From the single-env LSAC rate on ``halfcheetah-safe-fast`` (417
-env steps/s per seed on one H100/H200, about 2 ms per env step beside 50 gradient steps of
-about 0.8 ms), N = 20 leaves 5 env steps (~10 ms) against ~40 ms of gradient steps: ~4.8x
-the single-env rate, against ~5.7x at N = 100, while the 1000 warm-up steps still reach
-50 steps (a quarter of an episode) into every env's first episode. N must divide k = 100.
+Why 20: an iteration's time is ``100 / N`` sequential (latency-bound) env steps, m = 50
+sequential gradient steps, and its share of the evaluation (10 episodes x 200 steps every
+2000 env steps: 10 sequential env steps per iteration, whatever N). Estimated from the
+single-env LSAC rate on ``halfcheetah-safe-fast`` (417 env steps/s per seed, one H100/H200,
+December 2026: ~1.8 ms per env step beside ~0.8 ms per gradient step), N = 20 gives
+(5 + 10) x 1.8 + 40 = 67 ms per iteration, ~3.6x the single env's 240 ms, against ~3.2x at
+N = 10 and ~4.0x at N = 100 (the evaluation and the gradient steps are then what is left),
+while the 1000 warm-up steps still reach 50 steps (a quarter of an episode) into every
+env's first episode. N must divide k = 100.
 
 On-policy (:data:`ON_POLICY_ENVS` = 32, T = 64): T x N = 2048 transitions per update as in
 the thesis / baselines PPO2 (one env x 2048), with the agent's minibatch count (so minibatch
