@@ -161,3 +161,23 @@ def test_read_resume_config_names_missing_keys(tmp_path):
     (tmp_path / runs.CONFIG).write_text("[1, 2]")
     with pytest.raises(runs.RunDirError, match="expected a JSON object"):
         runs.read_config(tmp_path)
+
+
+def test_crash_during_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch):
+    """A write that dies half way (kill, full disk) leaves the old file and no temp file."""
+    carry = _carry()
+    path = tmp_path / runs.CHECKPOINT
+    runs.save_checkpoint(path, carry, {"evals_done": 1})
+    before = path.read_bytes()
+
+    def half_then_die(f, **arrays):
+        f.write(b"PK\x03\x04 half a zip")
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(np, "savez", half_then_die)
+    with pytest.raises(OSError, match="No space"):
+        runs.save_checkpoint(path, {**carry, "w": carry["w"] + 1}, {"evals_done": 2})
+    assert path.read_bytes() == before
+    assert not list(tmp_path.glob(".*tmp*"))
+    back, meta = runs.load_checkpoint(path, jax.eval_shape(lambda: carry))
+    assert meta["evals_done"] == 1
