@@ -23,6 +23,7 @@ from lyajax.evaluation import summary
 from lyajax.evaluation.loading import load_run
 
 RESULTS = Path(__file__).resolve().parent / "results"
+_STOPPED = False  # a training of this process was stopped (SIGTERM): train no more
 
 
 def log(msg: str) -> None:
@@ -44,7 +45,8 @@ def train(
     Raises:
         RuntimeError: the training command failed (its exit status in the message).
     """
-    if (out / runs.PARAMS).is_file():
+    global _STOPPED
+    if (out / runs.PARAMS).is_file() or _STOPPED:
         return 0.0
     t0 = time.perf_counter()
     if (out / runs.CHECKPOINT).is_file():
@@ -67,8 +69,11 @@ def train(
         for s in sets:
             argv += ["--set", s]
     rc = cli.main([*argv, "--no-progress", *extra])
-    if rc != 0:
+    if rc != 0 and not (out / runs.CHECKPOINT).is_file():
         raise RuntimeError(f"lyajax {' '.join(argv)} exited with {rc}")
+    if rc != 0:  # stopped by a signal: evaluate what exists, start no further training
+        _STOPPED = True
+        log(f"{out.name}: training stopped (exit {rc}); its checkpoint is kept")
     return time.perf_counter() - t0
 
 
@@ -84,11 +89,19 @@ def impulse_conditions(forces: Sequence[float], at: int) -> list:
 def evaluate(
     run_dir: Path, name: str, conditions: list, episodes: int, seeds: Sequence[int] | None = None
 ) -> dict:
-    """``run_dir/eval/<name>.json`` (computed once; read back when it exists)."""
+    """``run_dir/eval/<name>.json`` (computed once; read back when it exists).
+
+    A run without ``params.npz`` (stopped early) is evaluated at its checkpoint, and its
+    evaluation is recomputed on the next call so that it follows the training.
+    """
     path = run_dir / "eval" / f"{name}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
-    loaded = load_run(run_dir, seeds=seeds)
+    if path.is_file() and (run_dir / runs.PARAMS).is_file():
+        cached = json.loads(path.read_text())
+        if cached.get("policy") == runs.PARAMS:
+            return cached
+    # a run stopped before the end (e.g. a GPU call's time limit) is evaluated at its
+    # latest checkpoint; the record's "policy" names the env step
+    loaded = load_run(run_dir, seeds=seeds, checkpoint=not (run_dir / runs.PARAMS).is_file())
     rec, timing = eval_command.run_grid(loaded, conditions, episodes)
     rows = summary.summarise(rec, conditions, loaded.seeds)
     record = {

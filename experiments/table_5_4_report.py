@@ -38,7 +38,7 @@ def _rates(dead: np.ndarray) -> dict:
         "mean": float(dead.mean()),
         "per_seed": [float(v) for v in per_seed],
         "sd_seeds": float(per_seed.std(ddof=1)) if len(per_seed) > 1 else 0.0,
-        "ci95_seeds": summary.t_interval(per_seed),
+        "ci95_seeds": [min(max(v, 0.0), 1.0) for v in summary.t_interval(per_seed)],
         "ci95_pooled": summary.wilson(float(dead.sum()), int(dead.size)),
     }
 
@@ -70,9 +70,10 @@ def protocol_rows(run_dir: Path, ev: str) -> dict | None:
     }
 
 
-def training_rows(run_dir: Path) -> dict:
+def training_rows(run_dir: Path, config: dict) -> dict:
     """Final and run-mean training metrics, and how often lambda sat at its upper clip."""
     table = runs.read_metrics(run_dir / runs.METRICS)
+    upper = config.get("config", {}).get("agent", {}).get("lagrange_max", 1.0)
     last = table["env_steps"] == table["env_steps"].max()
     out = {
         n: {"final": float(table[n][last].mean()), "run_mean": float(table[n].mean())}
@@ -80,15 +81,26 @@ def training_rows(run_dir: Path) -> dict:
         if n in table
     }
     if "train/lagrange_multiplier" in table:
-        out["lambda_at_upper_clip"] = float((table["train/lagrange_multiplier"] >= 0.999).mean())
+        lam = table["train/lagrange_multiplier"]
+        out["lambda_at_upper_clip"] = float((lam >= 0.999 * upper).mean())
     return out
 
 
 def collect(root: Path, variants: dict) -> dict:
-    """Everything the experiment has produced so far under ``root``."""
+    """Everything the experiment has produced so far under ``root``.
+
+    A directory ``<variant>.<tag>`` beside ``<variant>`` (e.g. ``lac-3e5.rerun1``) is a
+    repetition of the same command (same seeds) and is collected as its own entry.
+    """
     out = {}
-    for name, (algo, env, sets, steps, what) in variants.items():
-        run_dir = root / name
+    dirs = {n: root / n for n in variants}
+    for extra in sorted(root.glob("*.*")) if root.is_dir() else []:
+        if extra.name not in variants and extra.name.rsplit(".", 1)[0] in variants:
+            dirs[extra.name] = extra
+    for name, run_dir in dirs.items():
+        algo, env, sets, steps, what = variants[
+            name if name in variants else name.rsplit(".", 1)[0]
+        ]
         if not (run_dir / runs.METRICS).is_file():
             continue
         config = runs.read_config(run_dir)
@@ -101,7 +113,7 @@ def collect(root: Path, variants: dict) -> dict:
             "what": what,
             "seeds": config["seeds"],
             "versions": config.get("versions", {}),
-            "training": training_rows(run_dir),
+            "training": training_rows(run_dir, config),
             "protocols": {k: v for k, v in evals.items() if v},
         }
     return out
@@ -158,8 +170,10 @@ def markdown(data: dict) -> str:
         lam = t.get("train/lagrange_multiplier", {}).get("run_mean")
         clip = t.get("lambda_at_upper_clip")
         cost = t.get("eval/cost", {}).get("final", math.nan)
+        policy = v["protocols"].get("thesis", {}).get("policy", "")
+        what = v["what"] + ("" if policy in ("", runs.PARAMS) else f" (stopped: {policy})")
         lines.append(
-            f"| {name} | {v['what']} | "
+            f"| {name} | {what} | "
             + " | ".join(cells)
             + f" | {cost:.1f} | "
             + ("–" if lam is None else f"{lam:.3f}")
@@ -167,7 +181,38 @@ def markdown(data: dict) -> str:
             + ("–" if clip is None else f"{100 * clip:.0f} %")
             + " |"
         )
+    for ev, title in (
+        ("lacpaper", "impulse at step 200 (LAC paper code), 50 episodes x 10 seeds"),
+        ("oneseed", "impulse at step 100, 500 episodes of seed 0 (thesis-era code)"),
+    ):
+        lines += [
+            "",
+            f"Death rate in %, {title}; env threshold / 20°:",
+            "",
+            "| variant | " + " | ".join(f"F={f}" for f in SHOWN) + " |",
+            "|---|" + "---|" * len(SHOWN),
+        ]
+        for name, v in data.items():
+            r = v["protocols"].get(ev, {}).get("rows")
+            if r:
+                lines.append(f"| {name} | " + " | ".join(_pair(r.get(f)) for f in SHOWN) + " |")
+    lines += [
+        "",
+        "Cards: "
+        + ", ".join(
+            f"{n}: {v['protocols'].get('thesis', {}).get('device', '?')}" for n, v in data.items()
+        ),
+    ]
     return "\n".join(lines) + "\n"
+
+
+SHOWN = ("80", "100", "110", "120", "130", "140", "150")
+
+
+def _pair(r: dict | None) -> str:
+    if r is None:
+        return "–"
+    return f"{100 * r['death_env']['mean']:.1f} / {100 * r['death_20deg']['mean']:.1f}"
 
 
 def plot(data: dict, path: Path) -> None:
@@ -177,14 +222,20 @@ def plot(data: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    pairs = ("lac", "sac", "lac-code", "sac-code")
     panels = [
-        ("thesis", "death_env", "impulse at step 100, env threshold"),
-        ("thesis", "death_20deg", "impulse at step 100, 20° threshold"),
-        ("lacpaper", "death_env", "impulse at step 200, env threshold"),
+        ("thesis", "death_env", "impulse at step 100, env threshold", pairs),
+        (
+            "thesis",
+            "death_20deg",
+            "impulse at step 100, 20° threshold",
+            ("lac", "sac", "lac-20deg", "sac-20deg"),
+        ),
+        ("lacpaper", "death_env", "impulse at step 200, env threshold", pairs),
     ]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
-    for ax, (ev, key, title) in zip(axes, panels):
-        for name in ("lac", "sac", "lac-code", "sac-code"):
+    for ax, (ev, key, title, names) in zip(axes, panels):
+        for name in names:
             r = data.get(name, {}).get("protocols", {}).get(ev)
             if not r:
                 continue
@@ -194,7 +245,7 @@ def plot(data: dict, path: Path) -> None:
             lo = [100 * r["rows"][f][key]["ci95_seeds"][0] for f in fs]
             hi = [100 * r["rows"][f][key]["ci95_seeds"][1] for f in fs]
             (line,) = ax.plot(
-                x, m, marker="o", ms=3, label=name, ls="-" if "code" not in name else "--"
+                x, m, marker="o", ms=3, label=name, ls="-" if "-" not in name else "--"
             )
             ax.fill_between(
                 x, np.clip(lo, 0, 100), np.clip(hi, 0, 100), alpha=0.15, color=line.get_color()
