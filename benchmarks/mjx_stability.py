@@ -71,7 +71,7 @@ def poisson_upper(k: int, n: float, per: float = 1e7, level: float = 0.95) -> fl
 
 def _qvel_bound(env: Any):
     """The env's ``[nv]`` velocity bound, or ``None`` for envs without one."""
-    sim = getattr(env.unwrapped, "sim", None)
+    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
     bound = getattr(sim, "qvel_bound", None)
     return None if bound is None else jnp.asarray(bound)
 
@@ -127,7 +127,7 @@ def make_chunk(env: Any, params: Any, num_envs: int, unroll: int):
 
 def solver_record(env: Any) -> dict | None:
     """The MuJoCo options the env's model runs with (``None`` for non-MuJoCo envs)."""
-    sim = getattr(env.unwrapped, "sim", None)
+    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
     if sim is None or not hasattr(sim, "mj_model"):
         return None
     opt = sim.mj_model.opt

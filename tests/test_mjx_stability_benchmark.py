@@ -3,6 +3,7 @@ compile; the MJX guard itself is tested in ``tests/envs/mjx``)."""
 
 import json
 
+import jax
 import pytest
 
 from benchmarks import mjx_stability
@@ -24,6 +25,20 @@ def test_tiny_run_writes_a_complete_row(tmp_path):
     assert row["complete"] and row["steps"] == 40 and row["diverged"] == 0
     assert row["implausible"] == 0 and row["peak_qvel_ratio"] is None
     assert saved["environment"]["versions"]["jax"] and saved["config"]["num_envs"] == 4
+
+
+def test_chunk_counts_the_envs_diverged_steps():
+    """With the counting tests' toy env (every 5th step of an episode diverges, truncated)."""
+    from tests.lyajax.test_divergence_counting import EVERY, BlowUpEnv
+
+    chunk = jax.jit(mjx_stability.make_chunk(BlowUpEnv(), (), 3, 10))
+    states = jax.vmap(BlowUpEnv().reset, in_axes=(0, None))(
+        jax.random.split(jax.random.key(0), 3), ()
+    )
+    states, counts = chunk(jax.random.key(1), states)
+    assert float(counts["steps"]) == 30 and float(counts["diverged"]) == 30 / EVERY
+    assert float(counts["episodes"]) == 30 / EVERY and float(counts["implausible"]) == 0
+    assert float(counts["nan_state"]) == 0 and float(counts["peak_qvel_ratio"]) == 0
 
 
 def test_unknown_name_is_refused_with_the_known_names():
