@@ -115,14 +115,26 @@ def make_chunk(env: Any, params: Any, num_envs: int, unroll: int):
                for k, v in new.items()}  # fmt: skip
         return (states, fresh, tot), None
 
-    def chunk(key, states):
+    def chunk(key, states, first):
+        """``first``: ``[]`` bool, ``states`` are placeholders (start from reset states)."""
         k_reset, k_run = jax.random.split(key)
-        fresh = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, num_envs), params)
+        keys = jax.random.split(k_reset, 2 * num_envs)
+        starts = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+        start = jax.tree.map(lambda x: x[:num_envs], starts)
+        fresh = jax.tree.map(lambda x: x[num_envs:], starts)
+        states = jax.tree.map(lambda a, b: jnp.where(first, a, b), start, states)
         tot = {k: jnp.zeros((), jnp.float32) for k in (*COUNTS, "peak_qvel_ratio")}
         carry, _ = jax.lax.scan(one_step, (states, fresh, tot), jax.random.split(k_run, unroll))
         return carry[0], carry[2]
 
     return chunk
+
+
+def placeholder_states(env: Any, params: Any, num_envs: int):
+    """All-zero ``[num_envs]`` env states shaped like ``env.reset``'s (nothing runs: an eager
+    vmapped MJX reset is minutes of op-by-op dispatch on CPU; the chunk resets in-program)."""
+    shapes = jax.eval_shape(lambda k: env.reset(k, params), jax.random.key(0))
+    return jax.tree.map(lambda x: jnp.zeros((num_envs, *x.shape), x.dtype), shapes)
 
 
 def solver_record(env: Any) -> dict | None:
@@ -163,16 +175,15 @@ def run_name(name: str, args: argparse.Namespace, save) -> dict:
     row: dict[str, Any] = {"name": name, "solver": solver_record(env), "complete": False}
     chunk = make_chunk(env, params, args.num_envs, args.unroll)
     key = jax.random.key(args.seed)
-    key, k0 = jax.random.split(key)
-    states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k0, args.num_envs), params)
-    compiled = jax.jit(chunk).lower(key, states).compile()
+    states = placeholder_states(env, params, args.num_envs)
+    compiled = jax.jit(chunk).lower(key, states, jnp.asarray(True)).compile()
     row["build_and_compile_s"] = time.perf_counter() - t0
     totals = {k: 0.0 for k in COUNTS} | {"peak_qvel_ratio": 0.0}
     t_run, last_save = time.perf_counter(), time.perf_counter()
     cap = math.inf if args.max_seconds is None else args.max_seconds
     while totals["steps"] < args.steps and time.perf_counter() - t_run < cap:
         key, k = jax.random.split(key)
-        states, counts = compiled(k, states)
+        states, counts = compiled(k, states, jnp.asarray(totals["steps"] == 0))
         counts = {c: float(v) for c, v in jax.device_get(counts).items()}
         for c, v in counts.items():
             totals[c] = max(totals[c], v) if c == "peak_qvel_ratio" else totals[c] + v

@@ -32,10 +32,8 @@ def test_chunk_counts_the_envs_diverged_steps():
     from tests.lyajax.test_divergence_counting import EVERY, BlowUpEnv
 
     chunk = jax.jit(mjx_stability.make_chunk(BlowUpEnv(), (), 3, 10))
-    states = jax.vmap(BlowUpEnv().reset, in_axes=(0, None))(
-        jax.random.split(jax.random.key(0), 3), ()
-    )
-    states, counts = chunk(jax.random.key(1), states)
+    states = mjx_stability.placeholder_states(BlowUpEnv(), (), 3)
+    states, counts = chunk(jax.random.key(1), states, True)
     assert float(counts["steps"]) == 30 and float(counts["diverged"]) == 30 / EVERY
     assert float(counts["episodes"]) == 30 / EVERY and float(counts["implausible"]) == 0
     assert float(counts["nan_state"]) == 0 and float(counts["peak_qvel_ratio"]) == 0
