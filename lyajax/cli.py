@@ -325,12 +325,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         run_dir, built, record = _resume_build(args)
         seeds, chunk = record["seeds"], record["chunk_evals"]
+        _check_memory(built.trainer, seeds, args.devices)
     else:
         seeds = runs.parse_seeds(args.seeds or "0")
         runs.check_out_dir(args.out, force=args.force)  # fail before building anything
         _check_devices(args.devices)
         built = build(args.algo, args.env, args.set, args.steps)
         chunk = _chunk_evals(args.chunk_evals, built.trainer.num_evals)
+        _check_memory(built.trainer, seeds, args.devices)
         record = config_record(built, seeds, chunk)
         run_dir = runs.prepare_run_dir(args.out, force=args.force)
         runs.write_json(run_dir / runs.CONFIG, record)
@@ -409,6 +411,17 @@ def _check_devices(devices: str | None) -> None:
         from lyajax import parallel
 
         parallel.make_mesh(parallel.parse_devices(devices))
+
+
+def _check_memory(trainer: Any, seeds: Sequence[int], devices: str | None) -> None:
+    """Print the trainer state's size; refuse a run it cannot fit (before writing)."""
+    import jax
+
+    from lyajax import driver, memory, parallel
+
+    _, template = driver.seed_keys_and_template(trainer, seeds)
+    count = parallel.parse_devices(devices) if devices is not None else 1
+    print(memory.report(template, len(seeds), count or jax.device_count()), file=sys.stderr)
 
 
 def _chunk_evals(requested: int, num_evals: int) -> int:

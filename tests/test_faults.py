@@ -210,3 +210,15 @@ def test_help_has_no_internal_references(capsys):
         assert text.strip()
         for ref in ("§", "issue", "DESIGN", "``"):
             assert ref not in text, (argv, ref)
+
+
+def test_run_too_large_for_the_device_is_refused(no_training, tmp_path, capsys, monkeypatch):
+    from lyajax import memory
+
+    monkeypatch.setattr(memory, "device_limit", lambda: 2**20)
+    out = tmp_path / "run"
+    assert cli.main(NEW + ["--out", str(out), "--seeds", "0-3"]) == 2
+    err = capsys.readouterr().err
+    assert "memory: trainer state" in err and "for 4 seed(s)" in err and ".buffer" in err
+    assert "the device can allocate 1.0 MiB" in err and "--set buffer_size=N" in err
+    assert not out.exists()
