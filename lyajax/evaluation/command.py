@@ -131,6 +131,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out_dir = run_dir / "eval"
     if (out_dir / f"{name}.json").exists() and not args.force:
         raise ValueError(f"{out_dir / name}.json exists; choose another --name or use --force")
+    if args.render and Path(args.render).suffix not in (".gif", ".mp4"):
+        raise ValueError(f"--render {args.render}: expected a .gif or .mp4 file name")
     loaded = load_run(
         run_dir, checkpoint=args.checkpoint, seeds=seeds, env_name=args.env, env_sets=args.set
     )
@@ -161,7 +163,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
         "conditions": rows,
     }
     paths = write_results(out_dir, name, record, rec, rows)
-    print(summary.table(rows))
+    print(summary.table(rows, recovery=args.recovery))
+    if args.render:
+        from lyajax.evaluation import render
+
+        key = jax.random.split(jax.random.fold_in(jax.random.key(args.eval_seed), loaded.seeds[0]),
+                               args.episodes)[0]  # fmt: skip
+        obs, length = render.observations(loaded, conditions[0], key, not args.stochastic)
+        print(f"rendered {render.write_animation(args.render, loaded.env_name, obs, length)}")
     print(
         f"{timing['episodes']} episodes: compile {timing['compile_s']:.1f} s, "
         f"run {timing['run_s']:.2f} s -> {paths[0]}"
@@ -224,6 +233,17 @@ def add_parser(sub: Any) -> None:
         default=[],
         metavar="FIELD=v1,v2,...",
         help="evaluate at each value of an env parameter; repeatable (product)",
+    )
+    e.add_argument(
+        "--recovery",
+        action="store_true",
+        help="print the recovery columns: steps until the safety cost is <= 1e-4, the share "
+        "of episodes that enter the safe set and stay, and of those safe at the last step",
+    )
+    e.add_argument(
+        "--render",
+        metavar="FILE",
+        help="draw seed 1's first episode under the first condition into FILE (.gif or .mp4)",
     )
     e.add_argument("--eval-seed", type=int, default=0, help="seed of the episode keys")
     e.add_argument("--name", help="output name under RUN_DIR/eval/ (default: from the options)")

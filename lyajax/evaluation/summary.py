@@ -76,13 +76,20 @@ def wilson(successes: float, n: int) -> list[float]:
     return [max(0.0, centre - half), min(1.0, centre + half)]
 
 
+def _sd(values: list[float]) -> float:
+    """Sample sd of the finite values (0 for fewer than two, nan for none)."""
+    v = np.asarray(values, np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.std(ddof=1)) if v.size > 1 else (0.0 if v.size else math.nan)
+
+
 def _stat(x: np.ndarray, rate: bool) -> tuple[dict, list]:
     """Pooled stats over ``[S, E]`` and the per-seed means."""
     seed_means = [float(np.nanmean(row)) if np.isfinite(row).any() else math.nan for row in x]
     finite = x[np.isfinite(x)]
     out = {
         "mean": float(finite.mean()) if finite.size else math.nan,
-        "sd_seeds": float(np.nanstd(seed_means, ddof=1)) if len(seed_means) > 1 else 0.0,
+        "sd_seeds": _sd(seed_means),
         "ci95_seeds": t_interval(np.asarray(seed_means)),
     }
     if rate:
@@ -129,18 +136,25 @@ def write_episodes(path: Path, rec: Any) -> None:
     runs.atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
 
 
-def table(rows: list[dict]) -> str:
-    """The printed table: one line per condition."""
-    head = (
-        "condition                     death %  [seed 95% CI]     return      cost   safety  length"
-    )
+def table(rows: list[dict], recovery: bool = False) -> str:
+    """The printed table: one line per condition (with ``recovery``, the recovery columns)."""
+    head = f"{'condition':28s}  death %  [seed 95% CI]     return      cost   safety  length"
+    if recovery:
+        head += "  entry step  stay %  safe at end %"
     lines = [head, "-" * len(head)]
     for row in rows:
         o = row["overall"]
-        lo, hi = (100 * v for v in o["death_rate"]["ci95_seeds"])
-        lines.append(
+        lo, hi = (100 * min(max(v, 0.0), 1.0) for v in o["death_rate"]["ci95_seeds"])
+        line = (
             f"{row['label'][:28]:28s}  {100 * o['death_rate']['mean']:6.1f}  "
             f"[{lo:5.1f}, {hi:5.1f}]  {o['return']['mean']:9.2f} {o['cost']['mean']:9.2f} "
             f"{o['safety_cost']['mean']:8.2f} {o['length']['mean']:7.1f}"
         )
+        if recovery:
+            line += (
+                f"  {o['entry_step']['mean']:10.1f}  {100 * o['stay_rate']['mean']:6.1f}"
+                f"  {100 * o['recovered_rate']['mean']:13.1f}"
+            )
+        lines.append(line)
+    lines.append("death = the env ended the episode before its time limit")
     return "\n".join(lines)

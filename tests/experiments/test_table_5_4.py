@@ -1,0 +1,30 @@
+"""The Table 5-4 experiment end to end at --quick size (CPU), and its resumability."""
+
+from __future__ import annotations
+
+import json
+
+from experiments import table_5_4
+
+
+def test_quick_run_writes_tables_and_resumes(tmp_path):
+    root, results = tmp_path / "runs", tmp_path / "results"
+    argv = ["--quick", "--variants", "lac", "--root", str(root), "--results", str(results)]
+    assert table_5_4.main(argv) == 0
+    data = json.loads((results / "table_5_4_quick.json").read_text())
+    lac = data["variants"]["lac"]
+    assert set(lac["protocols"]) == {"thesis", "lacpaper", "oneseed"}
+    rows = lac["protocols"]["thesis"]["rows"]
+    assert set(rows) == {"0", "100", "200"}
+    assert rows["200"]["death_env"]["mean"] >= rows["0"]["death_env"]["mean"]
+    for r in rows.values():  # 20 deg is tighter than the env's 40 deg: never fewer deaths
+        assert r["death_20deg"]["mean"] >= r["death_env"]["mean"]
+        assert r["episodes"] == 2 * 4
+    assert lac["protocols"]["oneseed"]["seeds"] == [0]
+    assert lac["training"]["lambda_at_upper_clip"] >= 0.0
+    md = (results / "table_5_4_quick.md").read_text()
+    assert "| 100 | 27.6 |" in md  # the thesis's LAC number beside ours
+    assert (results / "table_5_4_quick.png").stat().st_size > 10_000
+    stamp = (root / "lac" / "metrics.csv").stat().st_mtime_ns
+    assert table_5_4.main(argv) == 0  # second call: nothing retrained or re-evaluated
+    assert (root / "lac" / "metrics.csv").stat().st_mtime_ns == stamp
