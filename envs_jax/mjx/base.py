@@ -30,8 +30,8 @@ HalfCheetah and Ant (h = 0.01 s, extent 8 m): 314 rad/s and 800 m/s. Under unifo
 actions, 100 episodes of CPU MuJoCo 4.0.1 with the XML solver peak at 25 rad/s (cheetah)
 and 19 rad/s (ant), 8 % and 6 % of the bound; with the ``fast`` solver's settings the
 cheetah's joints reach 294 rad/s (94 %), the ant's 20 rad/s. ``qacc`` is not bounded: it is
-integrated into ``qvel`` in the same substep (so a blow-up shows there), and legitimate
-contact impulses reach 1e3-4e4.
+integrated into ``qvel`` in the same substep (so a blow-up shows there), and contact onsets
+legitimately reach |qacc| 2.8e3 (cheetah, XML solver; 3.6e4 with the ``fast`` settings).
 
 If any substep exceeds the bound, or the final ``qpos``/``qvel``/``qacc`` is non-finite,
 the new ``mjx.Data`` is discarded and the previous (finite, in-bound) one kept, so
