@@ -22,7 +22,7 @@ import pytest
 
 import envs_jax
 from envs_jax import registry
-from lyajax import algos, cli, runs
+from lyajax import algos, cli, overrides, runs
 from lyajax.train.config import check_range
 from lyajax.types import Trainer
 
@@ -265,12 +265,12 @@ def test_plot_command(fake, tmp_path):
 
 
 def test_coerce_types():
-    assert cli._coerce(3, "1e3", "x") == 1000
-    assert cli._coerce(True, "false", "x") is False
-    assert cli._coerce((256, 256), "64,64,64", "x") == (64, 64, 64)
-    assert cli._coerce(0.5, "2", "x") == 2.0
+    assert overrides.coerce(3, "1e3", "x") == 1000
+    assert overrides.coerce(True, "false", "x") is False
+    assert overrides.coerce((256, 256), "64,64,64", "x") == (64, 64, 64)
+    assert overrides.coerce(0.5, "2", "x") == 2.0
     with pytest.raises(ValueError, match="cannot parse '1.5' as int"):
-        cli._coerce(3, "1.5", "x")
+        overrides.coerce(3, "1.5", "x")
 
 
 # ----------------------------------------------------------------------------- the real trainer
