@@ -53,7 +53,7 @@ def check_fingerprint(recorded: dict | None, fresh: dict, where: str) -> None:
     if found is not None:
         field, old, new = found
         raise CheckpointError(
-            f"{where} belongs to another run: {field} was {old!r} when it was written, "
-            f"the run rebuilt from config.json has {new!r}; a run resumes only with the "
-            "settings and versions it started with"
+            f"{where} does not match the run rebuilt from config.json: {field} was {old!r} "
+            f"when it was written, now it is {new!r} (config.json edited, or other "
+            "versions); a run resumes only with the settings and versions it started with"
         )

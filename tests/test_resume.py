@@ -70,7 +70,8 @@ def test_config_and_fingerprint_edited_together_is_refused_by_the_checkpoint(
     _edit(stopped / runs.CONFIG, both)
     assert cli.main(RESUME + [str(stopped)]) == 2
     err = capsys.readouterr().err
-    assert f"checkpoint {stopped / runs.CHECKPOINT} belongs to another run: seeds" in err, err
+    where = f"checkpoint {stopped / runs.CHECKPOINT}"
+    assert f"{where} does not match the run rebuilt from config.json: seeds" in err, err
 
 
 def test_other_versions_are_refused(stopped, no_compile, capsys, monkeypatch):
