@@ -279,7 +279,8 @@ def _resume_build(args: argparse.Namespace) -> tuple[Path, Built, dict]:
         fresh = config_record(built, seeds, int(record["chunk_evals"]))
     except (ValueError, TypeError) as e:
         raise runs.RunDirError(f"{run_dir / runs.CONFIG} cannot be rebuilt: {e}") from None
-    check_fingerprint(record["fingerprint"], fresh["fingerprint"], str(run_dir / runs.CONFIG))
+    where = f"the fingerprint recorded in {run_dir / runs.CONFIG}"
+    check_fingerprint(record["fingerprint"], fresh["fingerprint"], where)
     return run_dir, built, fresh
 
 
