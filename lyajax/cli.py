@@ -138,9 +138,10 @@ def _env_params_record(params: Any) -> dict:
     return {k: np.asarray(v).tolist() for k, v in params._asdict().items()}
 
 
-def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
+def config_record(built: Built, seeds: Sequence[int], chunk_evals: int, devices: int = 1) -> dict:
     """What ``config.json`` holds: the rebuild spec, seeds, every config field, versions,
-    and the run's fingerprint (:mod:`lyajax.fingerprint`)."""
+    and the run's fingerprint (:mod:`lyajax.fingerprint`). ``devices``: how many the seeds
+    are sharded over (the seeds per device change the numbers in the last bits)."""
     tr = built.trainer
     record = {
         **built.spec,
@@ -148,11 +149,12 @@ def config_record(built: Built, seeds: Sequence[int], chunk_evals: int) -> dict:
         "num_evals": int(tr.num_evals),
         "steps_per_eval": int(tr.steps_per_eval),
         "chunk_evals": int(chunk_evals),
+        "devices": int(devices),
         "config": {s: _jsonable(_fields(c)) for s, c in built.configs.items()},
         "versions": runs.versions(),
     }
     keep = ["algo", "env", "max_steps", "env_params", "config", "seeds"]
-    keep += ["num_evals", "steps_per_eval", "chunk_evals"]
+    keep += ["num_evals", "steps_per_eval", "chunk_evals", "devices"]
     record["fingerprint"] = {k: record[k] for k in keep} | {"versions": runs.numeric_versions()}
     return record
 
@@ -202,16 +204,16 @@ def cmd_train(args: argparse.Namespace) -> int:
         enable_compile_cache(args.compile_cache)
     if args.resume:
         run_dir, built, record = _resume_build(args)
-        seeds, chunk = record["seeds"], record["chunk_evals"]
-        _check_memory(built.trainer, seeds, args.devices)
+        seeds, chunk, devices = record["seeds"], record["chunk_evals"], record["devices"]
+        _check_memory(built.trainer, seeds, devices)
     else:
         seeds = runs.parse_seeds(args.seeds or "0")
         runs.check_out_dir(args.out, force=args.force)  # fail before building anything
-        _check_devices(args.devices)
+        devices = _num_devices(args.devices)
         built = build(args.algo, args.env, args.set, args.steps)
         chunk = _chunk_evals(args.chunk_evals, built.trainer.num_evals)
-        _check_memory(built.trainer, seeds, args.devices)
-        record = config_record(built, seeds, chunk)
+        _check_memory(built.trainer, seeds, devices)
+        record = config_record(built, seeds, chunk, devices)
         run_dir = runs.prepare_run_dir(args.out, force=args.force)
         runs.write_json(run_dir / runs.CONFIG, record)
     desc = f"{record['algo']} {record['env']}"
@@ -226,7 +228,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         deadline=None if args.time_limit is None else started + args.time_limit,
         progress=not args.no_progress,
         desc=desc,
-        devices=args.devices,
+        devices=devices if devices > 1 else None,
         fingerprint=record["fingerprint"],
     )
     if summary["finished"]:
@@ -276,31 +278,42 @@ def _resume_build(args: argparse.Namespace) -> tuple[Path, Built, dict]:
     try:
         seeds = runs.parse_seeds(",".join(str(int(s)) for s in record["seeds"]))
         built = build(record["algo"], record["env"], record["sets"], record["steps"])
-        fresh = config_record(built, seeds, int(record["chunk_evals"]))
-    except (ValueError, TypeError) as e:
+        devices = int(record["fingerprint"].get("devices", 1))
+        fresh = config_record(built, seeds, int(record["chunk_evals"]), devices)
+    except (ValueError, TypeError, AttributeError) as e:
         raise runs.RunDirError(f"{run_dir / runs.CONFIG} cannot be rebuilt: {e}") from None
     where = f"the fingerprint recorded in {run_dir / runs.CONFIG}"
     check_fingerprint(record["fingerprint"], fresh["fingerprint"], where)
+    if args.devices is not None and _num_devices(args.devices) != devices:
+        raise ValueError(
+            f"--devices {args.devices}: {run_dir} was started on {devices} device(s) and "
+            f"resumes only on {devices} (the seeds per device change its numbers); drop "
+            "--devices"
+        )
+    _num_devices(str(devices))  # this machine must still have them
     return run_dir, built, fresh
 
 
-def _check_devices(devices: str | None) -> None:
-    """Validate ``--devices`` before anything is built (too many devices -> ValueError)."""
-    if devices is not None:
-        from lyajax import parallel
-
-        parallel.make_mesh(parallel.parse_devices(devices))
-
-
-def _check_memory(trainer: Any, seeds: Sequence[int], devices: str | None) -> None:
-    """Print the trainer state's size; refuse a run it cannot fit (before writing)."""
+def _num_devices(devices: str | None) -> int:
+    """``--devices`` as a count (``None``: 1; ``all``: every device), checked before
+    anything is built (more than exist -> ValueError)."""
+    if devices is None:
+        return 1
     import jax
 
-    from lyajax import driver, memory, parallel
+    from lyajax import parallel
+
+    count = parallel.parse_devices(devices) or jax.device_count()
+    parallel.make_mesh(count)
+    return count
+
+
+def _check_memory(trainer: Any, seeds: Sequence[int], devices: int) -> None:
+    """Print the trainer state's size; refuse a run it cannot fit (before writing)."""
+    from lyajax import driver, memory
 
     _, template = driver.seed_keys_and_template(trainer, seeds)
-    count = parallel.parse_devices(devices) if devices is not None else 1
-    print(memory.report(template, len(seeds), count or jax.device_count()), file=sys.stderr)
+    print(memory.report(template, len(seeds), devices), file=sys.stderr)
 
 
 def _chunk_evals(requested: int, num_evals: int) -> int:

@@ -74,6 +74,17 @@ def test_config_and_fingerprint_edited_together_is_refused_by_the_checkpoint(
     assert f"{where} does not match the run rebuilt from config.json: seeds" in err, err
 
 
+def test_resume_keeps_the_device_count(stopped, capsys):
+    assert cli.main(RESUME + [str(stopped), "--devices", "1", "--max-chunks", "1"]) == 0
+
+    def on_two(r):
+        r["devices"] = r["fingerprint"]["devices"] = 2
+
+    _edit(stopped / runs.CONFIG, on_two)
+    assert cli.main(RESUME + [str(stopped), "--devices", "1"]) == 2
+    assert "was started on 2 device(s) and resumes only on 2" in capsys.readouterr().err
+
+
 def test_other_versions_are_refused(stopped, no_compile, capsys, monkeypatch):
     real = runs.numeric_versions
     monkeypatch.setattr(runs, "numeric_versions", lambda: {**real(), "jax": "0.0.1"})
