@@ -15,6 +15,7 @@ thesis-era code's 20 deg) can be applied to the same episodes afterwards.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -131,8 +132,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out_dir = run_dir / "eval"
     if (out_dir / f"{name}.json").exists() and not args.force:
         raise ValueError(f"{out_dir / name}.json exists; choose another --name or use --force")
-    if args.render and Path(args.render).suffix not in (".gif", ".mp4"):
-        raise ValueError(f"--render {args.render}: expected a .gif or .mp4 file name")
+    if args.render:
+        from lyajax.evaluation.render import check_path
+
+        check_path(args.render)
+        os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen MuJoCo rendering, no display
     loaded = load_run(
         run_dir, checkpoint=args.checkpoint, seeds=seeds, env_name=args.env, env_sets=args.set
     )
@@ -167,10 +171,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.render:
         from lyajax.evaluation import render
 
-        key = jax.random.split(jax.random.fold_in(jax.random.key(args.eval_seed), loaded.seeds[0]),
-                               args.episodes)[0]  # fmt: skip
-        obs, length = render.observations(loaded, conditions[0], key, not args.stochastic)
-        print(f"rendered {render.write_animation(args.render, loaded.env_name, obs, length)}")
+        key = jax.random.fold_in(jax.random.key(args.eval_seed), loaded.seeds[0])
+        key = jax.random.split(key, args.episodes)[0]
+        path = render.render_episode(args.render, loaded, conditions[0], key, not args.stochastic)
+        print(f"rendered {path}")
     print(
         f"{timing['episodes']} episodes: compile {timing['compile_s']:.1f} s, "
         f"run {timing['run_s']:.2f} s -> {paths[0]}"

@@ -1,17 +1,19 @@
 """``lyajax eval --render FILE.gif``: one evaluated episode drawn frame by frame.
 
 The episode (first selected seed, first condition, the evaluation's first episode key)
-is re-run with its observations recorded, then drawn with matplotlib: CartPole as a
-cart and pole seen from the side, Point-Circle as the point's path in the plane, every
-other env as its observation components over time up to the current step. The GIF is
-written with Pillow (matplotlib's ``PillowWriter``); an ``.mp4`` needs ``ffmpeg`` on
-the PATH. MJX scenes are not rendered with MuJoCo's renderer here; they get the
-observation strip chart too.
+is re-run with its observations (and, for MuJoCo tasks, its ``qpos``) recorded, then drawn:
+MuJoCo tasks with MuJoCo's own offscreen renderer (``mujoco.Renderer``, a camera tracking
+the robot's first body; set ``MUJOCO_GL=egl`` on a machine without a display -- ``lyajax
+eval --render`` sets it when unset), CartPole with matplotlib as a cart and pole seen from
+the side, Point-Circle as the point's path in the plane, every other env as its
+observation components over time. ``.gif`` is written with Pillow; ``.mp4`` needs
+``ffmpeg`` on the PATH.
 """
 
 from __future__ import annotations
 
 import shutil
+import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +24,20 @@ import numpy as np
 from lyajax.evaluation.protocols import Condition, disturbance_at, stack_conditions
 
 
+def _qpos(sim: Any) -> jax.Array:
+    """The MuJoCo ``qpos`` inside an env's ``sim`` (``mjx.Data`` or a tuple starting with one)."""
+    data = sim[0] if isinstance(sim, tuple) and sim else sim
+    return jnp.asarray(getattr(data, "qpos", jnp.zeros((0,), jnp.float32)))
+
+
+def mujoco_model(env: Any) -> Any:
+    """The CPU ``mujoco.MjModel`` of an MJX task, or ``None`` for other envs."""
+    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
+    return getattr(sim, "mj_model", None)
+
+
 def observations(loaded: Any, condition: Condition, key: jax.Array, deterministic=True):
-    """``[T + 1, obs]`` observations of one episode (start state first) and its length."""
+    """``(obs [T + 1, obs], qpos [T + 1, nq], length)`` of one episode, start state first."""
     env, horizon = loaded.env, int(loaded.env.max_steps)
     _, params = stack_conditions([condition], loaded.env_params)
     params = jax.tree.map(lambda x: jnp.asarray(x[0]), params)
@@ -38,18 +52,43 @@ def observations(loaded: Any, condition: Condition, key: jax.Array, deterministi
             st, alive = carry
             k_act, k_step = jax.random.split(k)
             a, _ = loaded.agent.act(k_act, state_0, st.obs, deterministic)
-            d = disturbance_at(condition.disturbance, st.t, env.disturbance_direction(st, a),
-                               phase, params.disturbance)  # fmt: skip
+            direction = env.disturbance_direction(st, a)
+            d = disturbance_at(condition.disturbance, st.t, direction, phase, params.disturbance)
             nxt = env.step(k_step, st, a, params._replace(disturbance=d))
-            st = jax.tree.map(lambda x, y: jnp.where(alive, y, x), st, nxt)
-            return (st, alive & ~(nxt.terminated | nxt.truncated)), (st.obs, alive)
+            new = jax.tree.map(lambda x, y: jnp.where(alive, y, x), st, nxt)
+            ended = nxt.terminated | nxt.truncated
+            return (new, alive & ~ended), (new.obs, _qpos(new.sim), alive)
 
-        _, (obs, alive) = jax.lax.scan(body, (st, jnp.asarray(True)),
-                                       jax.random.split(k_run, horizon))  # fmt: skip
-        return jnp.concatenate([st.obs[None], obs]), alive.sum()
+        keys = jax.random.split(k_run, horizon)
+        _, (obs, qpos, alive) = jax.lax.scan(body, (st, jnp.asarray(True)), keys)
+        first = (st.obs[None], _qpos(st.sim)[None])
+        return jnp.concatenate([first[0], obs]), jnp.concatenate([first[1], qpos]), alive.sum()
 
-    obs, length = jax.jit(episode)(key)
-    return np.asarray(obs), int(length)
+    obs, qpos, length = jax.jit(episode)(key)
+    return np.asarray(obs), np.asarray(qpos), int(length)
+
+
+def mujoco_frames(mj_model: Any, qpos: np.ndarray, width: int = 320, height: int = 240):
+    """RGB frames ``[height, width, 3]`` uint8 of each ``qpos`` row (kinematics only)."""
+    import mujoco
+
+    data = mujoco.MjData(mj_model)
+    cam = mujoco.MjvCamera()
+    mujoco.mjv_defaultFreeCamera(mj_model, cam)
+    cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    cam.trackbodyid = 1
+    cam.distance = 3.0 * float(mj_model.stat.extent)
+    renderer = mujoco.Renderer(mj_model, height, width)
+    frames = []
+    try:
+        for q in qpos:
+            data.qpos[:] = q
+            mujoco.mj_forward(mj_model, data)
+            renderer.update_scene(data, camera=cam)
+            frames.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    return frames
 
 
 def _draw_cartpole(ax, obs: np.ndarray, t: int) -> None:
@@ -94,31 +133,76 @@ def drawer(env_name: str):
     return _draw_series
 
 
-def write_animation(path: str | Path, env_name: str, obs: np.ndarray, length: int,
-                    fps: int = 30) -> Path:  # fmt: skip
-    """Draw frames 0..length and write them to ``path`` (``.gif``, or ``.mp4`` with ffmpeg)."""
+def drawn_frames(env_name: str, obs: np.ndarray, length: int) -> list[np.ndarray]:
+    """Frames 0..length drawn with matplotlib (see :func:`drawer`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib import animation
 
+    draw = drawer(env_name)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    frames = []
+    for t in range(length + 1):
+        ax.clear()
+        draw(ax, obs, t)
+        fig.canvas.draw()
+        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+    return frames
+
+
+def check_path(path: str | Path) -> Path:
+    """``path`` if it can be written (``.gif``, or ``.mp4`` with ffmpeg), else ValueError."""
     path = Path(path)
     if path.suffix not in (".gif", ".mp4"):
         raise ValueError(f"--render {path}: expected a .gif or .mp4 file name")
     if path.suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise ValueError(f"--render {path}: writing .mp4 needs ffmpeg on the PATH; use .gif")
-    draw = drawer(env_name)
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-
-    def frame(t):
-        ax.clear()
-        draw(ax, obs, t)
-
-    anim = animation.FuncAnimation(fig, frame, frames=length + 1)
-    writer = (
-        animation.PillowWriter(fps=fps) if path.suffix == ".gif" else animation.FFMpegWriter(fps)
-    )
-    anim.save(str(path), writer=writer)
-    plt.close(fig)
     return path
+
+
+def write_frames(path: str | Path, frames: list[np.ndarray], fps: int = 30) -> Path:
+    """Write RGB frames as a GIF (Pillow) or an MP4 (ffmpeg)."""
+    path = check_path(path)
+    if path.suffix == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+        return path
+    h, w = frames[0].shape[:2]
+    cmd = [
+        "ffmpeg",
+        "-y",
+        "-loglevel",
+        "error",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{w}x{h}",
+        "-r",
+        str(fps),
+        "-i",
+        "-",
+        "-pix_fmt",
+        "yuv420p",
+        str(path),
+    ]
+    subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), check=True)
+    return path
+
+
+def render_episode(
+    path: str | Path, loaded: Any, condition: Condition, key: jax.Array, deterministic: bool = True
+) -> Path:
+    """Re-run one episode and write it to ``path`` (MuJoCo scene or matplotlib drawing)."""
+    obs, qpos, length = observations(loaded, condition, key, deterministic)
+    model = mujoco_model(loaded.env)
+    if model is not None and qpos.shape[1] == model.nq:
+        frames = mujoco_frames(model, qpos[: length + 1])
+    else:
+        frames = drawn_frames(loaded.env_name, obs, length)
+    return write_frames(path, frames)
