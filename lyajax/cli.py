@@ -301,6 +301,7 @@ def _num_devices(devices: str | None) -> int:
         return 1
     import jax
 
+    import envs_jax  # noqa: F401  (sets its XLA flags before JAX's backends start)
     from lyajax import parallel
 
     count = parallel.parse_devices(devices) or jax.device_count()

@@ -221,6 +221,11 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     restored = restore(run_dir, template, fingerprint) if opts.resume else None
     if opts.resume and restored is None:
         print(f"{run_dir}: no checkpoint yet; starting again from env step 0", file=sys.stderr)
+    if restored is not None and restored[1] == n_evals:  # finished: nothing to compile
+        print(f"{run_dir}: already finished; nothing to train", file=sys.stderr)
+        runs.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
+        return {"compile_s": 0.0, "run_s": 0.0, "evals_done": n_evals, "finished": True,
+                "stopped_by": None}  # fmt: skip
     keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
     print(f"compiled {desc} ({chunk_evals} eval(s) per call) in {compile_s:.1f} s", file=sys.stderr)
     log = runs.MetricsLog(run_dir / runs.METRICS, seeds)

@@ -5,6 +5,7 @@ Uses the tiny fake algorithm of ``test_cli`` through the real CLI path.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
@@ -194,3 +195,13 @@ def test_divergence_without_checkpoint_says_so(fake, tmp_path, capsys):  # noqa:
     assert rc == 1
     err = capsys.readouterr().err
     assert "no checkpoint had been written yet" in err and "env step 0" not in err
+
+
+def test_resume_of_a_finished_run_trains_nothing(fake, tmp_path, capsys, monkeypatch):  # noqa: F811
+    rc, out = train(tmp_path, "--seeds", "0,1")
+    params = (out / runs.PARAMS).read_bytes()
+    monkeypatch.setattr(driver, "compile_chunks", lambda *a, **k: pytest.fail("compiled"))
+    assert cli.main(RESUME + [str(out)]) == 0
+    assert "already finished; nothing to train" in capsys.readouterr().err
+    with np.load(out / runs.PARAMS) as z, np.load(io.BytesIO(params)) as z0:
+        np.testing.assert_array_equal(z["['w']"], z0["['w']"])
