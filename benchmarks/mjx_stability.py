@@ -12,6 +12,7 @@ are done or ``--max-seconds`` have passed. It counts, over every env step:
   non-finite or above 1e3 in magnitude (must stay 0: the guard's job);
 * ``near_bound``: accepted steps whose ``max |qvel| / bound`` exceeds 0.5, and the peak of that
   ratio (how close the accepted physics comes to the guard);
+* the largest ``|reward|``, ``|cost|`` and ``|safety cost|`` handed to the learner;
 
 and reports rates per 1e7 env steps with an exact Poisson 95 % upper bound (the rate that 0
 events in n steps still allow is 3.0e7 / n). Episodes end at the env's time limit.
@@ -50,6 +51,8 @@ from benchmarks import common
 IMPLAUSIBLE = 1e3  # |reward|, |cost|, |safety cost| above this count as implausible
 NEAR = 0.5  # accepted steps with max |qvel| / bound above this count as near the bound
 COUNTS = ("steps", "episodes", "diverged", "nan_state", "implausible", "near_bound")
+#: Maxima over the steps handed to the learner (finite by the guard; how large they get).
+PEAKS = ("peak_qvel_ratio", "max_abs_reward", "max_abs_cost", "max_abs_safety_cost")
 
 
 def poisson_upper(k: int, n: float, per: float = 1e7, level: float = 0.95) -> float:
@@ -111,8 +114,9 @@ def make_chunk(env: Any, params: Any, num_envs: int, unroll: int):
             "near_bound": jnp.sum((ratio > NEAR) & (diverged == 0)),
             "peak_qvel_ratio": jnp.max(jnp.where(diverged == 0, ratio, 0.0)),
         }
-        tot = {k: jnp.maximum(tot[k], v) if k == "peak_qvel_ratio" else tot[k] + v
-               for k, v in new.items()}  # fmt: skip
+        for name, peak in zip(PEAKS[1:], jnp.max(jnp.abs(signals), axis=1)):
+            new[name] = peak
+        tot = {k: jnp.maximum(tot[k], v) if k in PEAKS else tot[k] + v for k, v in new.items()}
         return (states, fresh, tot), None
 
     def chunk(key, states, first):
@@ -123,7 +127,7 @@ def make_chunk(env: Any, params: Any, num_envs: int, unroll: int):
         start = jax.tree.map(lambda x: x[:num_envs], starts)
         fresh = jax.tree.map(lambda x: x[num_envs:], starts)
         states = jax.tree.map(lambda a, b: jnp.where(first, a, b), start, states)
-        tot = {k: jnp.zeros((), jnp.float32) for k in (*COUNTS, "peak_qvel_ratio")}
+        tot = {k: jnp.zeros((), jnp.float32) for k in (*COUNTS, *PEAKS)}
         carry, _ = jax.lax.scan(one_step, (states, fresh, tot), jax.random.split(k_run, unroll))
         return carry[0], carry[2]
 
@@ -178,7 +182,7 @@ def run_name(name: str, args: argparse.Namespace, save) -> dict:
     states = placeholder_states(env, params, args.num_envs)
     compiled = jax.jit(chunk).lower(key, states, jnp.asarray(True)).compile()
     row["build_and_compile_s"] = time.perf_counter() - t0
-    totals = {k: 0.0 for k in COUNTS} | {"peak_qvel_ratio": 0.0}
+    totals = {k: 0.0 for k in (*COUNTS, *PEAKS)}
     t_run, last_save = time.perf_counter(), time.perf_counter()
     cap = math.inf if args.max_seconds is None else args.max_seconds
     while totals["steps"] < args.steps and time.perf_counter() - t_run < cap:
@@ -186,7 +190,7 @@ def run_name(name: str, args: argparse.Namespace, save) -> dict:
         states, counts = compiled(k, states, jnp.asarray(totals["steps"] == 0))
         counts = {c: float(v) for c, v in jax.device_get(counts).items()}
         for c, v in counts.items():
-            totals[c] = max(totals[c], v) if c == "peak_qvel_ratio" else totals[c] + v
+            totals[c] = max(totals[c], v) if c in PEAKS else totals[c] + v
         row.update(totals, run_s=time.perf_counter() - t_run)
         if time.perf_counter() - last_save > args.save_every:
             save(row)
@@ -258,15 +262,16 @@ def main(argv=None) -> dict:
 
 def summary(rows: list[dict]) -> str:
     """Markdown table of the rows (rates per 1e7 env steps)."""
-    header = ["name", "env steps", "diverged", "per 1e7 (95 % upper)", "nan_state", "peak ratio"]
+    header = ["name", "env steps", "diverged", "per 1e7 (95 % upper)", "nan_state",
+              "peak ratio", "max |r|", "max |b|"]  # fmt: skip
     table = []
     for r in rows:
         if "error" in r:
-            table.append([r["name"], "–", "–", r["error"][:60], "–", "–"])
+            table.append([r["name"], "–", "–", r["error"][:60], *["–"] * 4])
             continue
         rate = f"{r['diverged_per_1e7']:.3g} ({r['diverged_per_1e7_upper95']:.3g})"
-        ratio = r["peak_qvel_ratio"]
-        table.append([r["name"], r["steps"], r["diverged"], rate, r["nan_state"], ratio])
+        peaks = [r["peak_qvel_ratio"], r["max_abs_reward"], r["max_abs_safety_cost"]]
+        table.append([r["name"], r["steps"], r["diverged"], rate, r["nan_state"], *peaks])
     return common.markdown_table(table, header)
 
 
