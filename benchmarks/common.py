@@ -28,7 +28,8 @@ import jax
 
 from benchmarks import gpu_lock
 
-_PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax", "gymnasium")
+_PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax", "gymnasium", "brax")
+_PACKAGES += ("stable-baselines3", "torch")  # the peers, where installed
 
 
 def package_version(name: str) -> str | None:
@@ -131,6 +132,8 @@ def format_number(x: Any) -> str:
         return "–"
     if isinstance(x, str):
         return x
+    if isinstance(x, int) and not isinstance(x, bool):
+        return str(x)  # counts (batch, seeds) stay exact
     x = float(x)
     for scale, unit in ((1e9, " G"), (1e6, " M"), (1e3, " k")):
         if abs(x) >= scale:

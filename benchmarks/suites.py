@@ -1,0 +1,203 @@
+"""The benchmark suites of ``python -m benchmarks``: which scripts, with which arguments.
+
+A suite is one or more :class:`Step` s, each one process running an existing benchmark
+script (``python -m benchmarks.<module> ... --out FILE``) that rewrites its JSON after every
+finished row. Steps of one suite write the same file (the on-policy suite runs our trainers
+and brax's PPO in separate processes, the second appending), so a step killed at its time
+limit loses only its unfinished row. ``args`` is the full-size call, sized so that a suite's
+steps together fit a 10-minute device call (``timeout_s`` each); ``quick`` is a CPU smoke
+size (``None``: the suite has no CPU-sized call).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+#: Seconds one device call may run; every suite's full-size steps fit inside it.
+DEVICE_BUDGET_S = 600
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Step:
+    """One process of a suite."""
+
+    module: str  # benchmarks.<module>
+    args: tuple[str, ...]  # full-size arguments (without --out)
+    quick: tuple[str, ...] | None  # CPU smoke arguments, None = none
+    timeout_s: int  # limit of the full-size process on one GPU (rows finished so far stay)
+    gpu_lock: bool = False  # the script takes --gpu-lock FILE
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Suite:
+    """A named group of steps writing one JSON file."""
+
+    name: str
+    description: str  # one line: what is timed, against which peer
+    steps: tuple[Step, ...] = ()
+    peer: str | None = None  # what our numbers are divided by
+    built: bool = True  # False: registered, but no script measures it yet
+    heavy_quick: bool = False  # its quick run compiles MJX programs (minutes on 2 CPU cores)
+
+    def __post_init__(self) -> None:
+        total = sum(s.timeout_s for s in self.steps)
+        if total > DEVICE_BUDGET_S - 30:
+            raise ValueError(f"suite {self.name!r}: steps take {total} s, over the budget")
+
+
+_FAST_MJX = ("halfcheetah-safe-fast", "ant-safe-fast")
+_MJX_NAMES = (*_FAST_MJX, "halfcheetah-safe", "ant-safe")
+
+SUITES: dict[str, Suite] = {
+    s.name: s
+    for s in (
+        Suite(
+            name="envs",
+            description="classic-env steps/s (vmapped env_step with auto-reset), 1 to 65 536 envs",
+            steps=(
+                Step(
+                    module="envs",
+                    args=("--envs", "all", "--batch", "1,1024,65536"),
+                    quick=(
+                        "--envs",
+                        "cartpole-cost",
+                        "--batch",
+                        "1,8",
+                        "--steps",
+                        "5",
+                        "--repeats",
+                        "1",
+                    ),  # fmt: skip
+                    timeout_s=170,
+                ),
+            ),
+        ),
+        Suite(
+            name="mjx",
+            description="MJX task steps/s vs the raw mjx.step rate and brax's MJX envs",
+            peer="raw mjx.step of the same model; brax's env code on our model",
+            steps=(
+                Step(
+                    module="mjx_envs",
+                    args=(
+                        "--envs",
+                        *_FAST_MJX,
+                        "--batches",
+                        "4096",
+                        "--steps",
+                        "50",
+                        "--repeats",
+                        "2",
+                        "--brax-matched-batches",
+                        "--brax-own-batches",
+                    ),
+                    quick=("--tiny", "--envs", "halfcheetah-safe-fast"),
+                    timeout_s=540,
+                    gpu_lock=True,
+                ),
+            ),  # fmt: skip
+            heavy_quick=True,
+        ),
+        Suite(
+            name="mjx-stability",
+            description="diverged / non-finite env steps per 1e7 random-action MJX steps",
+            steps=(
+                Step(
+                    module="mjx_stability",
+                    args=("--names", *_MJX_NAMES, "--max-seconds", "25"),
+                    quick=("--tiny",),
+                    timeout_s=480,
+                ),
+            ),
+            heavy_quick=True,
+        ),
+        Suite(
+            name="offpolicy",
+            description="LAC / SAC training on cartpole-cost, 1 to 64 vmapped seeds",
+            peer="Stable-Baselines3 SAC (one CPU process)",
+            steps=(
+                Step(
+                    module="offpolicy",
+                    args=("--seeds", "1,4,16,64", "--steps", "20000"),
+                    quick=("--tiny", "--algos", "sac", "--no-sb3"),
+                    timeout_s=360,
+                ),
+            ),
+        ),
+        Suite(
+            name="onpolicy",
+            description="PPO / LPPO training on brax's MJX ant at brax's published config",
+            peer="brax PPO (its own process)",
+            steps=(
+                Step(
+                    module="onpolicy",
+                    args=(
+                        "--append",
+                        "--peer",
+                        "skip",
+                        "--algos",
+                        "ppo,lppo",
+                        "--seeds",
+                        "1,16",
+                        "--steps",
+                        "2000000",
+                    ),
+                    quick=("--tiny", "--algos", "ppo", "--peer", "skip"),
+                    timeout_s=390,
+                ),
+                Step(
+                    module="onpolicy",
+                    args=("--append", "--peer", "only", "--steps", "2000000"),
+                    quick=None,
+                    timeout_s=170,
+                ),
+            ),  # fmt: skip
+        ),
+        Suite(
+            name="mjx-train",
+            description="the MuJoCo training goals vs SB3 and brax SAC / PPO (not built yet)",
+            built=False,
+        ),
+        Suite(
+            name="scaling",
+            description="seeds/s and env-steps/s from 1 to all devices (sharded seeds / envs)",
+            steps=(
+                Step(
+                    module="scaling",
+                    args=("--devices", "all"),
+                    quick=(
+                        "--tiny",
+                        "--algos",
+                        "lac",
+                        "--layouts",
+                        "seeds",
+                        "--devices",
+                        "1",
+                        "--repeats",
+                        "1",
+                    ),  # fmt: skip
+                    timeout_s=540,
+                ),
+            ),
+        ),
+        Suite(
+            name="compile",
+            description="trace / lower / XLA-compile seconds of one trainer program",
+            steps=(
+                Step(
+                    module="compile_time",
+                    args=("--env", "brax:ant", "--cache"),
+                    quick=("--env", "point-circle", "--num-envs", "8", "--modes", "per_step"),
+                    timeout_s=300,
+                ),
+            ),
+        ),
+    )
+}
+
+
+def get(name: str) -> Suite:
+    """The suite called ``name``, else ``ValueError`` naming the known ones."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; known: {', '.join(SUITES)}")
+    return SUITES[name]

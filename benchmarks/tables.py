@@ -1,0 +1,289 @@
+"""Markdown tables of each suite, computed from :class:`benchmarks.adapters.Result` rows.
+
+Ratios are computed here from the two rates of the same file (our row and the peer's row or
+column, measured in the same job); a ratio a script stored is not reused. Every table names
+the card and date of each row and the file it came from; :func:`files_list` gives each
+file's versions and recorded conditions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from benchmarks.adapters import Result
+from benchmarks.common import markdown_table
+
+NONE = "No result file yet."
+
+
+def ratio(a: Any, b: Any) -> str:
+    """``a / b`` to 2 decimals, ``–`` where either is missing or zero."""
+    if not a or not b:
+        return "–"
+    x = a / b
+    return f"{x:.0f}" if x >= 100 else f"{x:.1f}" if x >= 10 else f"{x:.2f}"
+
+
+def fixed(x: Any, digits: int = 1) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def where(res: Result) -> list[str]:
+    return [res.card, res.date]
+
+
+def files_list(results: Sequence[Result]) -> str:
+    """One bullet per file: name, card, date, versions and recorded conditions."""
+    lines = []
+    for r in results:
+        extra = f"; {r.conditions}" if r.conditions else ""
+        lines.append(f"- `{r.file}`: {r.card}, {r.date}, {r.versions}{extra}")
+    return "\n".join(lines)
+
+
+def envs_table(res: Result) -> str:
+    batches = sorted({r["batch"] for r in res.rows})
+    names = sorted({r["env"] for r in res.rows})
+    cell = {(r["env"], r["batch"]): r for r in res.rows}
+    head = ["env", *(f"{b} envs (steps/s)" for b in batches), f"compile s ({batches[-1]})"]
+    rows = []
+    for name in names:
+        rates = [cell.get((name, b), {}).get("env_steps_per_s") for b in batches]
+        rows.append([name, *rates, fixed(cell.get((name, batches[-1]), {}).get("compile_s"), 2)])
+    return markdown_table(rows, head)
+
+
+def envs_tables(results: Sequence[Result]) -> str:
+    if not results:
+        return NONE
+    parts = []
+    for res in results:
+        cfg = res.record.get("config", {})
+        parts.append(
+            f"**{res.card}, {res.date}** (`{res.file}`; scan of {cfg.get('steps')} steps, "
+            f"median of {cfg.get('repeats')} calls)\n\n{envs_table(res)}"
+        )
+    return "\n\n".join(parts)
+
+
+_MJX_HEAD = [
+    "card",
+    "date",
+    "task",
+    "batch",
+    "ours (env steps/s)",
+    "raw mjx.step ÷ frame_skip",
+    "ours / raw",
+    "brax code, our model",
+    "ours / that",
+    "brax robot, our solver",
+    "ours / that",
+    "brax robot, own solver",
+    "compile s (ours)",
+    "raw baseline",
+    "file",
+]
+
+
+def _mjx_row(res: Result, r: dict) -> list:
+    ours = r.get("env_steps_per_s")
+    same = r.get("brax_samerobot_env_steps_per_s")
+    matched = r.get("brax_matched_env_steps_per_s")
+    own = r.get("brax_own_env_steps_per_s") or r.get("brax_env_steps_per_s")
+    baseline = r.get("raw_baseline", "rest pose, zero control (superseded)")
+    return [
+        *where(res),
+        r["env"],
+        r["batch"],
+        ours,
+        r.get("raw_env_steps_per_s"),
+        ratio(ours, r.get("raw_env_steps_per_s")),
+        same,
+        ratio(ours, same),
+        matched,
+        ratio(ours, matched),
+        own,
+        fixed(r.get("compile_s")),
+        baseline,
+        f"`{res.file}`",
+    ]
+
+
+def mjx_table(results: Sequence[Result]) -> str:
+    rows = [_mjx_row(res, r) for res in results for r in res.rows]
+    return markdown_table(rows, _MJX_HEAD) if rows else NONE
+
+
+def offpolicy_table(results: Sequence[Result]) -> str:
+    head = [
+        "card",
+        "date",
+        "impl",
+        "algo",
+        "seeds",
+        "compile s",
+        "seed-steps/s",
+        "grad steps/s",
+        "wall s",
+        "x SB3",
+        "wall / 1 seed",
+        "file",
+    ]
+    rows = []
+    for res in results:
+        sb3 = next((r for r in res.rows if r.get("impl") == "sb3"), {})
+        one = {
+            r["algo"]: r["wall_s"] for r in res.rows if r.get("seeds") == 1 and r["impl"] != "sb3"
+        }
+        for r in res.rows:
+            ours = r.get("impl") != "sb3"
+            rows.append(
+                [
+                    *where(res),
+                    r["impl"],
+                    r["algo"],
+                    r["seeds"],
+                    fixed(r.get("compile_s")),
+                    r.get("env_steps_per_s"),
+                    r.get("grad_steps_per_s"),
+                    fixed(r.get("wall_s"), 2),
+                    ratio(r.get("env_steps_per_s"), sb3.get("env_steps_per_s")),
+                    ratio(r.get("wall_s"), one.get(r["algo"])) if ours else "–",
+                    f"`{res.file}`",
+                ]
+            )
+    return markdown_table(rows, head) if rows else NONE
+
+
+def _onpolicy_row(res: Result, r: dict, brax: dict, one: dict) -> list:
+    is_brax = r.get("peer") == "brax"
+    compile_s = r.get("train_step_compile_estimate_s") if is_brax else r.get("compile_s")
+    wall = min(r["epoch_s"]) if r.get("epoch_s") else r.get("wall_s")
+    vs = ratio(r.get("env_steps_per_s"), brax.get("env_steps_per_s")) if r["seeds"] == 1 else "–"
+    vs = "peer" if is_brax else vs
+    per_seed = ratio(r.get("wall_s"), one.get(r["algo"])) if not is_brax else "–"
+    trainer = f"{'brax' if is_brax else 'lyajax'} {r['algo'].upper()}"
+    return [
+        *where(res),
+        trainer,
+        r["seeds"],
+        fixed(compile_s),
+        fixed(wall, 2),
+        r.get("env_steps_per_s"),
+        vs,
+        per_seed,
+        f"`{res.file}`",
+    ]
+
+
+def onpolicy_table(results: Sequence[Result]) -> str:
+    head = [
+        "card",
+        "date",
+        "trainer",
+        "seeds",
+        "compile s",
+        "wall s (brax: fastest epoch)",
+        "env steps/s",
+        "vs brax",
+        "wall / 1 seed",
+        "file",
+    ]
+    rows = []
+    for res in results:
+        done = [r for r in res.rows if not r.get("skipped")]
+        brax = next((r for r in done if r.get("peer") == "brax"), {})
+        one = {
+            r["algo"]: r["wall_s"] for r in done if r.get("peer") == "lyajax" and r["seeds"] == 1
+        }
+        rows += [_onpolicy_row(res, r, brax, one) for r in done]
+    return markdown_table(rows, head) if rows else NONE
+
+
+def compile_table(results: Sequence[Result]) -> str:
+    head = ["card", "date", "env", "program", "num_envs", "lower s", "XLA compile s", "file"]
+    rows = []
+    for res in results:
+        for r in res.rows:
+            what = r.get("mode") or f"compile cache, {r.get('cache')} (lyajax train)"
+            rows.append(
+                [
+                    *where(res),
+                    r.get("env", "cartpole-cost"),
+                    what,
+                    r.get("num_envs", "–"),
+                    fixed(r.get("lower_s")),
+                    fixed(r.get("compile_s")),
+                    f"`{res.file}`",
+                ]
+            )
+    return markdown_table(rows, head) if rows else NONE
+
+
+def scaling_table(results: Sequence[Result]) -> str:
+    head = [
+        "card",
+        "date",
+        "case",
+        "devices",
+        "seeds",
+        "envs",
+        "compile s",
+        "wall s",
+        "seeds/s",
+        "env steps/s",
+        "efficiency",
+        "file",
+    ]
+    rows = [
+        [
+            *where(res),
+            r["case"],
+            r["devices"],
+            r.get("seeds", 1),
+            r.get("num_envs", "–"),
+            fixed(r.get("compile_s")),
+            fixed(r.get("wall_s_median"), 2),
+            r.get("seeds_per_s"),
+            r.get("env_steps_per_s"),
+            fixed(r.get("efficiency"), 2),
+            f"`{res.file}`",
+        ]
+        for res in results
+        for r in res.rows
+    ]
+    return markdown_table(rows, head) if rows else NONE
+
+
+def stability_table(results: Sequence[Result]) -> str:
+    head = [
+        "card",
+        "date",
+        "task",
+        "env steps",
+        "diverged",
+        "per 1e7",
+        "95 % upper per 1e7",
+        "non-finite",
+        "implausible",
+        "peak |qvel| / bound",
+        "file",
+    ]
+    rows = [
+        [
+            *where(res),
+            r["name"],
+            r.get("steps"),
+            r.get("diverged"),
+            r.get("diverged_per_1e7"),
+            r.get("diverged_per_1e7_upper95"),
+            r.get("nan_state"),
+            r.get("implausible"),
+            fixed(r.get("peak_qvel_ratio"), 2),
+            f"`{res.file}`",
+        ]
+        for res in results
+        for r in res.rows
+    ]
+    return markdown_table(rows, head) if rows else NONE
