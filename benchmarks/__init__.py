@@ -1,5 +1,6 @@
-"""Wall-clock benchmarks (DESIGN.md §7): ``python -m benchmarks.<name> --out ...``.
+"""Wall-clock benchmarks (DESIGN.md §7): ``python -m benchmarks run SUITE`` / ``report`` / ``gpu``.
 
-Shared helpers live in :mod:`benchmarks.common`; recorded numbers in ``benchmarks/RESULTS.md``
-(GPU numbers from the device machine, CPU numbers relative only).
+The suites (:mod:`benchmarks.suites`) wrap the scripts ``python -m benchmarks.<name>``; the
+shared helpers live in :mod:`benchmarks.common`. ``benchmarks/RESULTS.md`` and the README's
+headline block are generated from ``benchmarks/results/*.json`` by :mod:`benchmarks.report`.
 """

@@ -82,18 +82,18 @@ def main(argv=None) -> None:
     p.add_argument("--cache", action="store_true", help="also time the compile cache")
     args = p.parse_args(argv)
     env, params = make_env(args.env)
-    rows = []
+    record = {"environment": common.environment_record(), "args": vars(args), "rows": []}
+    rows = record["rows"]
     for mode in args.modes.split(","):
         if mode not in MODES:
             raise SystemExit(f"--modes: unknown {mode!r}; allowed: {', '.join(MODES)}")
         rows.append({"env": args.env, **trainer_compile(env, params, mode, args.num_envs)})
+        common.write_json(args.out, record)  # after every row: a killed job keeps them
         print(rows[-1], flush=True)
     if args.cache:
         rows += cache_rows()
         print(rows[-2:], flush=True)
-    common.write_json(
-        args.out, {"environment": common.environment_record(), "args": vars(args), "rows": rows}
-    )
+    common.write_json(args.out, record)
 
 
 if __name__ == "__main__":

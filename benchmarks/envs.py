@@ -15,7 +15,7 @@ Markdown table of env steps/s (rows: envs, columns: batch sizes).
 
 ``all`` leaves out the MJX tasks (any of them can still be named in ``--envs``): their
 benchmark is :mod:`benchmarks.mjx_envs`, which times each one beside the raw ``mjx.step``
-rate of the same model and brax's MJX envs (issue 5).
+rate of the same model and brax's MJX envs.
 """
 
 from __future__ import annotations
@@ -124,25 +124,26 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.steps < 1 or args.repeats < 1:
         parser.error(f"--steps and --repeats must be >= 1, got {args.steps}, {args.repeats}")
     batches = parse_int_list(args.batch, "--batch")
-    rows = []
+    out = args.out or f"benchmarks/results/envs_{device_tag()}.json"
+    record = {
+        "benchmark": "envs",
+        "environment": environment_record(),
+        "config": {"envs": names, "batch": batches, "steps": args.steps, "repeats": args.repeats},
+        "results": [],
+    }
+    rows = record["results"]
     for name in names:
         for batch in batches:
             row = bench_env(name, batch, args.steps, args.repeats)
             rows.append(row)
+            write_json(out, record)  # after every cell: a killed job keeps what it measured
             print(
                 f"{name:24s} batch {batch:6d}: {row['env_steps_per_s']:12.4g} steps/s "
                 f"(compile {row['compile_s']:.2f} s)",
                 file=sys.stderr,
                 flush=True,
             )
-    record = {
-        "benchmark": "envs",
-        "environment": environment_record(),
-        "config": {"envs": names, "batch": batches, "steps": args.steps, "repeats": args.repeats},
-        "results": rows,
-        "markdown": render(rows),
-    }
-    out = args.out or f"benchmarks/results/envs_{device_tag()}.json"
+    record["markdown"] = render(rows)
     write_json(out, record)
     print(record["markdown"])
     print(f"wrote {out}", file=sys.stderr)

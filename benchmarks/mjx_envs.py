@@ -6,34 +6,34 @@ steps (random actions in [-1, 1], no resets) and reports env steps/s, beside:
 * ``raw``: ``--steps * frame_skip`` vmapped ``mjx.step`` calls on the *same* ``mjx.Model``
   (same solver options), from the same reset states under random controls (held for
   ``frame_skip`` substeps), i.e. the physics limit for that model and card, divided by
-  ``frame_skip`` to give env steps/s; ``ratio`` = ours / raw (issue 5 goal: >= 0.8 at 4096);
+  ``frame_skip`` to give env steps/s; ``ratio`` = ours / raw (goal: >= 0.8 at 4096);
 * ``brax_matched``: brax's own MJX ``ant`` / ``halfcheetah`` env at the same batch with OUR
   model's solver options copied onto brax's model (``MATCHED_OPTS``: solver, iterations,
-  line-search steps, integrator, cone, tolerance) -- the issue's "same solver settings";
+  line-search steps, integrator, cone, tolerance) -- "the same solver settings";
   brax's robot differs from gymnasium's (its ant collides only 4 foot spheres with the floor,
   gymnasium's every capsule), so at ``--brax-raw-batches`` brax's raw ``mjx.step`` rate is
   recorded too and ``brax_matched_ratio_to_raw`` is brax's task overhead beside ours;
 * ``brax_own``: the same brax env with brax's own solver settings (at ``--brax-own-batches``);
 * ``brax_samerobot``: brax's env code (its step, reward, observation, termination) stepping
   OUR model -- gymnasium's robot with our solver options, loaded with ``brax.io.mjcf`` -- at
-  ``--brax-samerobot-batches``: the issue's "brax's env of the same robot at the same batch
-  and solver settings", so the physics are identical and only the task code differs (brax's
+  ``--brax-samerobot-batches``: brax's env of the same robot at the same batch and solver
+  settings, so the physics are identical and only the task code differs (brax's
   ``ant`` without ``use_contact_forces`` skips the ``cfrc_ext`` pass our contact cost needs).
   brax is optional (never a dependency of envs_jax).
 
-Compile time (ahead of time: tracing + XLA compile; until session 4 it was the first call
-minus the best) is reported separately from the steady state (best of ``--repeats`` after a
-warm-up run). With ``--gpu-lock FILE`` several benchmark processes can share one GPU
-(:mod:`benchmarks.gpu_lock`: compiles in parallel, timed runs alone; session 5's first
-version locked only the runs, and a control row then ran 15 % below its single-process
-rate, cause not isolated). Progress (build, reset, step and
-raw phases) goes to stderr; a row's own columns are written before its raw baseline is timed.
+Compile time (ahead of time: tracing + XLA compile; rows without ``reset_compile_run_s``
+recorded the first call minus the best) is reported separately from the steady state (best of
+``--repeats`` after a warm-up run). With ``--gpu-lock FILE`` several benchmark processes can
+share one GPU (:mod:`benchmarks.gpu_lock`: compiles in parallel, timed runs alone; its first
+version locked only the runs, and a control row then ran below its single-process rate, cause
+not isolated: see ``benchmarks/RESULTS.md``). Progress (build, reset, step and raw phases) goes
+to stderr; a row's own columns are written before its raw baseline is timed.
 
 Run on the GPU as ``python -m benchmarks.mjx_envs --out benchmarks/results/mjx_envs.json``;
 ``--tiny`` is a CPU smoke run. The JSON is rewritten after every row, so a job killed by a
 time limit keeps the rows it finished; ``fetch-reach`` comes last because its MJX programs
 (16 convex mesh geoms in contact with floor and table) take minutes to compile (5.6
-CPU-minutes for reset + step on the 2-core CPU before session 4's kinematics-only refresh).
+CPU-minutes for reset + step on the 2-core CPU before the kinematics-only refresh).
 Set ``JAX_DEFAULT_MATMUL_PRECISION`` as recorded in the JSON's ``precision`` field.
 """
 
@@ -159,11 +159,11 @@ def raw_step_time(model, data, ctrl_low, ctrl_high, frame_skip: int, steps: int,
     ``frame_skip`` substeps, so the physics sees the same kind of states and controls as
     the env it is the limit of. Mocap bodies (fetch-reach's gripper target) move by a
     uniform random step of at most ``MOCAP_STEP`` per axis and env step, as the task's
-    control law moves them (``gripper + 0.05 a``). (Until session 3 the raw runs stepped from
-    the reset pose with zero control -- ours from ``qpos0`` at rest: fine for a 1-iteration
-    solver, but with the CPU-MuJoCo solver's tolerance exit the vmapped solver loop, which runs
-    until its slowest env converges, then did fewer iterations than under the task's random
-    actions.)
+    control law moves them (``gripper + 0.05 a``). (Rows without a ``raw_baseline`` field
+    stepped the raw runs from the reset pose with zero control -- ours from ``qpos0`` at rest:
+    fine for a 1-iteration solver, but with the CPU-MuJoCo solver's tolerance exit the
+    vmapped solver loop, which runs until its slowest env converges, then did fewer
+    iterations than under the task's random actions.)
     """
     from mujoco import mjx
 

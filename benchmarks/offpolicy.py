@@ -107,10 +107,16 @@ def main(argv=None):
         total_steps=n, steps_per_iter=100, grad_steps_per_iter=a.grad_steps, eval_every=2000
     )
     cfg = mk(steps)
-    rows = []
+    record = {
+        "benchmark": "offpolicy", "env": ENV, "environment": common.environment_record(),
+        "config": {**dataclasses.asdict(cfg), "hidden": hidden, "sb3_steps": sb3_steps},
+        "rows": [],
+    }  # fmt: skip
+    rows = record["rows"]
     for algo in a.algos.split(","):
         for s in seeds:
             rows.append(bench_ours(algo, s, cfg, hidden))
+            common.write_json(a.out, record)  # after every row: a killed job keeps them
             print(rows[-1])
     peer = None if a.no_sb3 else bench_sb3(mk(sb3_steps), hidden)
     if peer:
@@ -119,11 +125,6 @@ def main(argv=None):
     sb3_rate = peer["env_steps_per_s"] if peer else None
     for r in rows:
         r["vs_sb3_env_steps"] = r["env_steps_per_s"] / sb3_rate if sb3_rate else None
-    record = {
-        "benchmark": "offpolicy", "env": ENV, "environment": common.environment_record(),
-        "config": {**dataclasses.asdict(cfg), "hidden": hidden, "sb3_steps": sb3_steps},
-        "rows": rows,
-    }  # fmt: skip
     common.write_json(a.out, record)
     header = ["impl", "algo", "seeds", "compile s", "env steps/s", "grad steps/s", "x SB3"]
     keys = ["impl", "algo", "seeds", "compile_s", "env_steps_per_s", "grad_steps_per_s"]

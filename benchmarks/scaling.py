@@ -1,11 +1,11 @@
-"""Multi-device scaling (issue 6): seeds/s and env-steps/s from 1 to all devices.
+"""Multi-device scaling: seeds/s and env-steps/s from 1 to all devices.
 
 Three layouts, each timed at 1, 2, 4, ... and all devices (``--devices``):
 
 - ``seeds``: LAC on ``cartpole-cost`` and PPO / LPPO on an MJX task, ``--seeds-per-device``
   seeds per device (weak scaling: ``S = seeds_per_device * D``), the vmapped seed axis
   split over a 1-D mesh by :func:`lyajax.parallel.shard_seeds`; seeds share nothing.
-  Linear scaling = seeds/s growing as D (the issue's goal: >= 0.85 x linear at 8 GPUs).
+  Linear scaling = seeds/s growing as D (goal: >= 0.85 x linear at 8 GPUs).
 - ``envs``: ONE PPO / LPPO learner whose ``num_envs = envs_per_device * D`` envs are split
   over the mesh by :func:`lyajax.parallel.shard_envs`; the SGD update runs replicated on the
   all-gathered rollout (``docs/parallel.md``), so this measures what env-axis sharding of
@@ -166,11 +166,13 @@ def main(argv=None) -> dict:
                     for d in counts]  # fmt: skip
             add_efficiency(rows, "seeds_per_s")
             record["results"][f"{algo}/seeds/{env_name}"] = rows
+            common.write_json(args.out, record)  # after every case: a killed job keeps them
         if "envs" in layouts and algo != "lac":
             rows = [bench_envs(algo, mjx, d, p, args.envs_per_device, args.repeats)
                     for d in counts]  # fmt: skip
             add_efficiency(rows, "env_steps_per_s")
             record["results"][f"{algo}/envs/{mjx}"] = rows
+            common.write_json(args.out, record)
     common.write_json(args.out, record)
     print(render(record))
     return record
