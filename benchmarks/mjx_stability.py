@@ -8,8 +8,11 @@ are done or ``--max-seconds`` have passed. It counts, over every env step:
 * ``diverged``: steps the env's physics guard discarded (``info["diverged"]``: a velocity
   beyond the model's bound in some substep, or a non-finite state; ``envs_jax.mjx.base``);
 * ``nan_state``: the subset that was non-finite;
-* ``implausible``: steps whose reward, cost or safety cost handed to the learner is
-  non-finite or above 1e3 in magnitude (must stay 0: the guard's job);
+* ``implausible``: accepted steps whose reward, cost or safety cost handed to the learner
+  is above 1e3 in magnitude (or non-finite, which the guard excludes). The guard bounds
+  them only through the velocity bound (HalfCheetah / Ant: |v| <= 800 m/s, so b <= 6.4e5);
+  b > 1e3 means |v| > 34 m/s, ten times the XML solver's peak root speed under random
+  actions (3.3 m/s, CPU MuJoCo): physics that is wrong without having exploded;
 * ``near_bound``: accepted steps whose ``max |qvel| / bound`` exceeds 0.5, and the peak of that
   ratio (how close the accepted physics comes to the guard);
 * the largest ``|reward|``, ``|cost|`` and ``|safety cost|`` handed to the learner;
