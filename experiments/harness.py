@@ -36,11 +36,13 @@ def train(
     algo: str,
     env: str,
     sets: Sequence[str],
-    steps: int,
+    steps: int | None,
     seeds: str,
     extra: Sequence[str] = (),
 ) -> float:
     """Train ``out`` unless finished; resume it if a checkpoint exists. Returns wall seconds.
+
+    ``steps=None``: the run's default budget (the agent module's loop config).
 
     Raises:
         RuntimeError: the training command failed (its exit status in the message).
@@ -52,20 +54,8 @@ def train(
     if (out / runs.CHECKPOINT).is_file():
         argv = ["train", "--resume", str(out)]
     else:
-        argv = [
-            "train",
-            "--algo",
-            algo,
-            "--env",
-            env,
-            "--seeds",
-            seeds,
-            "--steps",
-            str(steps),
-            "--out",
-            str(out),
-            "--force",
-        ]
+        argv = ["train", "--algo", algo, "--env", env, "--seeds", seeds, "--out", str(out)]
+        argv += ["--force"] + (["--steps", str(steps)] if steps is not None else [])
         for s in sets:
             argv += ["--set", s]
     rc = cli.main([*argv, "--no-progress", *extra])

@@ -1,0 +1,163 @@
+"""Learning-curve experiments: several algorithms (or settings) on one task, over seeds.
+
+An :class:`Experiment` names its runs (``label -> (algo, env, --set items, steps)``) and
+the metrics of its figure; :func:`main` trains every run (resumable, through
+``lyajax train``), then writes ``experiments/results/<name>.json`` (per run: the config,
+every seed's final value and the per-evaluation mean and sd of each metric, the largest
+seed-mean safety cost over the last fifth of training, wall time, device and versions)
+and ``<name>.png`` (mean ± 1 sd over seeds against env steps, one panel per metric, as
+the thesis's figures). ``steps=None`` means the run's thesis budget (the agent module's
+default loop config).
+
+``--quick`` shrinks every run to a few thousand env steps with small networks (a CPU
+smoke run for the tests); its results go to ``<name>_quick.*``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from experiments import harness
+from lyajax import runs
+
+OFF_QUICK = (
+    "eval_every=1000",
+    "eval_episodes=2",
+    "warmup_steps=500",
+    "grad_steps_per_iter=5",
+    "batch_size=32",
+)
+ON_QUICK = ("unroll_length=256", "eval_every=512", "eval_episodes=2", "num_minibatches=4")
+ON_POLICY = ("ppo", "lppo", "sppo", "cpo", "lcpo")
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One figure group.
+
+    Attributes:
+        name: file stem of the results.
+        claim: the thesis's claim, one sentence.
+        runs: ``label -> (algo, env, --set items, env steps per seed or None)``.
+        metrics: ``metrics.csv`` columns of the figure (e.g. ``eval/return``).
+    """
+
+    name: str
+    claim: str
+    runs: dict
+    metrics: tuple = ("eval/return", "eval/safety_cost")
+
+
+def quick_sets(algo: str) -> tuple:
+    """The --quick loop settings of an algorithm's family."""
+    return ON_QUICK if algo in ON_POLICY else OFF_QUICK
+
+
+def curves(run_dir: Path, metrics: tuple) -> dict:
+    """Per metric: env steps, per-eval mean and sd over seeds, each seed's final value."""
+    table = runs.read_metrics(run_dir / runs.METRICS)
+    steps = np.unique(table["env_steps"])
+    out = {"env_steps": [int(s) for s in steps]}
+    for m in metrics:
+        if m not in table:
+            continue
+        per = np.stack([table[m][table["env_steps"] == s] for s in steps])  # [evals, seeds]
+        mean = per.mean(axis=1)
+        tail = mean[-max(1, len(mean) // 5) :]
+        out[m] = {
+            "mean": mean.tolist(),
+            "sd": per.std(axis=1).tolist(),
+            "final_per_seed": per[-1].tolist(),
+            "final_mean": float(per[-1].mean()),
+            "final_sd": float(per[-1].std()),
+            "max_last_fifth": float(tail.max()),
+        }
+    return out
+
+
+def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
+    """Everything the experiment has produced so far under ``root``."""
+    data = {}
+    for label in exp.runs:
+        run_dir = root / label
+        if not (run_dir / runs.METRICS).is_file():
+            continue
+        config = runs.read_config(run_dir)
+        data[label] = {
+            "algo": config["algo"],
+            "env": config["env"],
+            "sets": config["sets"],
+            "steps": config["steps"],
+            "seeds": config["seeds"],
+            "finished": (run_dir / runs.PARAMS).is_file(),
+            "versions": config.get("versions", {}),
+            "wall_s": walls.get(label),
+            "curves": curves(run_dir, exp.metrics),
+        }
+    return {"experiment": exp.name, "claim": exp.claim, "runs": data}
+
+
+def plot(exp: Experiment, data: dict, path: Path) -> None:
+    """Mean ± 1 sd over seeds per run, one panel per metric."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(exp.metrics), figsize=(5.5 * len(exp.metrics), 4))
+    for ax, m in zip(np.atleast_1d(axes), exp.metrics):
+        for label, run in data["runs"].items():
+            c = run["curves"].get(m)
+            if c is None:
+                continue
+            x = np.asarray(run["curves"]["env_steps"]) / 1e3
+            mean, sd = np.asarray(c["mean"]), np.asarray(c["sd"])
+            (line,) = ax.plot(x, mean, label=label)
+            ax.fill_between(x, mean - sd, mean + sd, alpha=0.2, color=line.get_color())
+        ax.set_xlabel("env steps (thousands)")
+        ax.set_ylabel(m)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    fig.suptitle(exp.name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(exp: Experiment, argv=None) -> int:
+    """Command line of an experiment module (see the module docstring)."""
+    p = argparse.ArgumentParser(description=f"{exp.name}: {exp.claim}")
+    p.add_argument("--runs", help=f"comma-separated labels (default all: {', '.join(exp.runs)})")
+    p.add_argument("--seeds", default="0-9", help="training seeds (default 0-9)")
+    p.add_argument("--root", type=Path, help=f"run directories (default runs/{exp.name})")
+    p.add_argument("--results", type=Path, default=harness.RESULTS, help="summary folder")
+    p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
+    p.add_argument("--stage", default="train,report", help="train, report")
+    args = p.parse_args(argv)
+    labels = args.runs.split(",") if args.runs else list(exp.runs)
+    unknown = [x for x in labels if x not in exp.runs]
+    if unknown:
+        p.error(f"unknown runs {unknown}; known: {', '.join(exp.runs)}")
+    stem = f"{exp.name}_quick" if args.quick else exp.name
+    root = args.root or Path("runs") / stem
+    walls = {}
+    for label in labels if "train" in args.stage else ():
+        algo, env, sets, steps = exp.runs[label]
+        if args.quick:
+            sets, steps = (*sets, *quick_sets(algo)), 3000 if algo not in ON_POLICY else 1024
+        t0 = time.perf_counter()
+        harness.train(root / label, algo, env, sets, steps, "0-1" if args.quick else args.seeds)
+        walls[label] = time.perf_counter() - t0
+        harness.log(f"{exp.name}/{label}: {walls[label]:.0f} s")
+    if "report" in args.stage:
+        data = summarise(exp, root, walls)
+        args.results.mkdir(parents=True, exist_ok=True)
+        runs.write_json(args.results / f"{stem}.json", data)
+        plot(exp, data, args.results / f"{stem}.png")
+        harness.log(f"wrote {args.results / stem}.json and .png")
+    return 0

@@ -1,0 +1,55 @@
+"""The learning-curve experiment modules: every run builds, and one runs end to end (--quick)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import pytest
+
+from experiments import learning
+from lyajax import cli
+
+MODULES = (
+    "mdp_cartpole",
+    "mdp_quadrotor",
+    "mdp_car",
+    "cmdp_cartpole",
+    "cmdp_point_circle",
+    "cmdp_quadrotor",
+    "ablation_constraint",
+    "ablation_alpha3",
+    "ablation_lyapunov",
+)
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_every_run_builds_at_full_and_quick_size(name):
+    exp = importlib.import_module(f"experiments.{name}").EXPERIMENT
+    assert exp.name == name and exp.claim and exp.runs
+    for algo, env, sets, steps in exp.runs.values():
+        full = cli.build(algo, env, list(sets), steps)  # validates every --set item
+        quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo)], 1024)
+        assert full.trainer.num_evals >= quick.trainer.num_evals >= 1
+
+
+def test_quick_run_writes_curves_and_plot(tmp_path):
+    exp = importlib.import_module("experiments.cmdp_point_circle").EXPERIMENT
+    argv = ["--quick", "--runs", "ppo", "--root", str(tmp_path / "r"), "--results", str(tmp_path)]
+    assert learning.main(exp, argv) == 0
+    data = json.loads((tmp_path / "cmdp_point_circle_quick.json").read_text())
+    run = data["runs"]["ppo"]
+    assert run["finished"] and run["seeds"] == [0, 1] and data["claim"] == exp.claim
+    c = run["curves"]
+    assert c["env_steps"] == [512, 1024]
+    for m in exp.metrics:
+        assert len(c[m]["mean"]) == 2 and len(c[m]["final_per_seed"]) == 2
+        assert c[m]["max_last_fifth"] >= min(c[m]["mean"])
+    assert (tmp_path / "cmdp_point_circle_quick.png").stat().st_size > 10_000
+
+
+def test_unknown_run_label_is_refused(capsys):
+    exp = importlib.import_module("experiments.mdp_cartpole").EXPERIMENT
+    with pytest.raises(SystemExit):
+        learning.main(exp, ["--runs", "lac-valu"])
+    assert "unknown runs ['lac-valu']" in capsys.readouterr().err
