@@ -74,7 +74,7 @@ PPO and LPPO against brax PPO on brax's MJX `ant` at brax's published config (th
 transitions and SGD steps per update; ours in one long unroll per iteration, ours through
 `envs_jax.from_brax`). Our rate is the whole compiled call including one short evaluation;
 brax's rate is its fastest training epoch (its evaluations excluded) and its compile the
-first epoch minus a later one. "vs brax" is given for one seed; "wall / 1 seed" is the wall
+first epoch minus a later one. "vs brax" is given for one seed; "wall / one seed" is the wall
 time of many vmapped seeds over that of one.""",
     "scaling": """\
 Seeds/s and env-steps/s from one device to all of them: vmapped seeds sharded over a mesh

@@ -53,7 +53,7 @@ SUITES: dict[str, Suite] = {
     for s in (
         Suite(
             name="envs",
-            description="classic-env steps/s (vmapped env_step with auto-reset), 1 to 65 536 envs",
+            description="classic-env steps/s (vmapped env_step with auto-reset) by number of envs",
             steps=(
                 Step(
                     module="envs",
@@ -100,7 +100,7 @@ SUITES: dict[str, Suite] = {
         ),
         Suite(
             name="mjx-stability",
-            description="diverged / non-finite env steps per 1e7 random-action MJX steps",
+            description="diverged / non-finite env steps per ten million random-action MJX steps",
             steps=(
                 Step(
                     module="mjx_stability",
@@ -113,7 +113,7 @@ SUITES: dict[str, Suite] = {
         ),
         Suite(
             name="offpolicy",
-            description="LAC / SAC training on cartpole-cost, 1 to 64 vmapped seeds",
+            description="LAC / SAC training on cartpole-cost by number of vmapped seeds",
             peer="Stable-Baselines3 SAC (one CPU process)",
             steps=(
                 Step(
@@ -143,7 +143,7 @@ SUITES: dict[str, Suite] = {
                         "2000000",
                     ),
                     quick=("--tiny", "--algos", "ppo", "--peer", "skip"),
-                    timeout_s=390,
+                    timeout_s=380,
                 ),
                 Step(
                     module="onpolicy",
@@ -155,12 +155,12 @@ SUITES: dict[str, Suite] = {
         ),
         Suite(
             name="mjx-train",
-            description="the MuJoCo training goals vs SB3 and brax SAC / PPO (not built yet)",
+            description="the MuJoCo training goals vs SB3 and brax SAC / PPO",
             built=False,
         ),
         Suite(
             name="scaling",
-            description="seeds/s and env-steps/s from 1 to all devices (sharded seeds / envs)",
+            description="seeds/s and env-steps/s from one device to all (sharded seeds / envs)",
             steps=(
                 Step(
                     module="scaling",

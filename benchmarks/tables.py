@@ -127,7 +127,7 @@ def offpolicy_table(results: Sequence[Result]) -> str:
         "grad steps/s",
         "wall s",
         "x SB3",
-        "wall / 1 seed",
+        "wall / one seed",
         "file",
     ]
     rows = []
@@ -187,7 +187,7 @@ def onpolicy_table(results: Sequence[Result]) -> str:
         "wall s (brax: fastest epoch)",
         "env steps/s",
         "vs brax",
-        "wall / 1 seed",
+        "wall / one seed",
         "file",
     ]
     rows = []

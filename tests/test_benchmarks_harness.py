@@ -1,0 +1,177 @@
+"""``python -m benchmarks``: report regenerated from the committed results, quick CPU runs."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from benchmarks import harness, report, suites, tables
+from benchmarks.adapters import load_all
+
+RESULTS = load_all(report.RESULTS_DIR)
+
+
+def _section(markdown: str, suite: str) -> str:
+    start = markdown.index(f"## {suite}: ")
+    stop = markdown.find("\n## ", start + 1)
+    return markdown[start : stop if stop > 0 else None]
+
+
+def test_committed_results_md_is_the_fresh_report():
+    # a diff after `python -m benchmarks report` on a clean checkout is empty
+    assert report.RESULTS_MD.read_text() == report.results_markdown()
+    assert report.write(report.RESULTS_DIR, report.RESULTS_MD, report.README, check=True) == []
+
+
+def test_readme_headline_block_is_generated_and_alone():
+    text = report.README.read_text()
+    assert text.count(report.BEGIN) == 1 and text.count(report.END) == 1
+    block = text[text.index(report.BEGIN) + len(report.BEGIN) : text.index(report.END)]
+    assert block.strip() == report.headline(RESULTS).strip()
+    assert "session" not in block.lower() and "Thesis Table 5-4" not in block
+
+
+def test_every_result_file_is_read_with_card_date_and_versions():
+    files = sorted(p.name for p in report.RESULTS_DIR.glob("*.json"))
+    assert sorted(r.file for r in RESULTS) == files
+    for r in RESULTS:
+        assert r.suite in suites.SUITES, r.file
+        assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", r.date), (r.file, r.date)
+        assert r.card and r.card != "?" and r.versions.startswith("jax "), r.file
+        assert r.rows, r.file
+
+
+def test_tables_have_their_columns_and_every_row_names_card_date_file():
+    md = report.results_markdown()
+    heads = {
+        "envs": ["| env |", "envs (steps/s)", "compile s"],
+        "mjx": ["ours / raw", "brax code, our model", "ours / that", "raw baseline", "| file |"],
+        "offpolicy": ["seed-steps/s", "x SB3", "wall / one seed"],
+        "onpolicy": ["vs brax", "wall / one seed", "compile s"],
+        "compile": ["lower s", "XLA compile s"],
+    }
+    for suite, columns in heads.items():
+        section = _section(md, suite)
+        for col in columns:
+            assert col in section, (suite, col)
+    for res in RESULTS:  # each file's rows: its card and date in the table rows that cite it
+        if res.suite == "envs":
+            assert f"**{res.card}, {res.date}** (`{res.file}`" in md
+            continue
+        cited = [line for line in md.splitlines() if f"| `{res.file}` |" in line]
+        assert len(cited) == len(res.rows), res.file
+        assert all(line.startswith(f"| {res.card} | {res.date} |") for line in cited), res.file
+
+
+def test_ratios_are_computed_from_the_peer_of_the_same_file():
+    off = next(r for r in RESULTS if r.suite == "offpolicy" and r.gpu)
+    sb3 = next(x for x in off.rows if x["impl"] == "sb3")["env_steps_per_s"]
+    md = tables.offpolicy_table([off])
+    for row in off.rows:
+        if row["impl"] == "lyajax":
+            # the script's own stored ratio agrees with the one the report computes
+            assert row["vs_sb3_env_steps"] == pytest.approx(row["env_steps_per_s"] / sb3)
+            assert f"| {tables.ratio(row['env_steps_per_s'], sb3)} |" in md
+    same = [
+        (res, r)
+        for res in RESULTS
+        if res.suite == "mjx"
+        for r in res.rows
+        if r.get("brax_samerobot_env_steps_per_s")
+    ]
+    assert same
+    for _, r in same:
+        assert r["ours_vs_brax_samerobot"] == pytest.approx(
+            r["env_steps_per_s"] / r["brax_samerobot_env_steps_per_s"]
+        )
+    assert tables.ratio(3.0, 2.0) == "1.50" and tables.ratio(None, 2.0) == "–"
+    assert tables.ratio(250.0, 2.0) == "125" and tables.ratio(1.0, 0) == "–"
+
+
+def test_static_prose_holds_no_numbers():
+    # every number in RESULTS.md comes from a JSON file: the generator's own text has none
+    texts = {"intro": report.INTRO, **report.PROSE}
+    texts |= {f"{n} description": s.description for n, s in suites.SUITES.items()}
+    for name, text in texts.items():  # digits inside names (SB3, mjx) are no numbers
+        assert not re.search(r"(?<![A-Za-z])\d", text), name
+    md = report.results_markdown()
+    assert "session" not in md.lower() and "issue" not in md.lower()
+
+
+def test_report_reads_a_harness_file_and_leaves_quick_runs_out(tmp_path):
+    folder = tmp_path / "results"
+    shutil.copytree(report.RESULTS_DIR, folder)
+    env = {"device_kind": "NVIDIA H100 80GB HBM3", "utc": "2026-12-20T10:00:00+00:00",
+           "cpu_count": 16, "versions": {"jax": "0.11.2"}}  # fmt: skip
+    row = {"env": "car", "batch": 8, "env_steps_per_s": 1234.5, "compile_s": 1.0}
+    rec = {"suite": "envs", "config": {"steps": 5, "repeats": 1}, "results": [row]}
+    path = folder / "envs_nvidia_h100_80gb_hbm3_2026-12-20.json"
+    path.write_text(json.dumps(rec | {"harness": {"quick": False, "environment": env}}))
+    (folder / "envs_cpu_2026-12-20.json").write_text(
+        json.dumps(rec | {"harness": {"quick": True, "environment": env | {"utc": "2026-12-21"}}})
+    )
+    md = report.results_markdown(folder)
+    assert f"**NVIDIA H100 80GB HBM3, 2026-12-20** (`{path.name}`" in md
+    assert "1.23 k" in _section(md, "envs") and "2026-12-21" not in md
+
+
+def test_gpu_commands_fit_the_device_budget():
+    lines = harness.gpu_commands()
+    for suite in suites.SUITES.values():
+        calls = [ln for ln in lines if ln.endswith(f"benchmarks run {suite.name} --out $OUT")]
+        assert len(calls) == (1 if suite.built else 0), suite.name
+        assert sum(s.timeout_s for s in suite.steps) <= suites.DEVICE_BUDGET_S - 30
+        assert all(len(c) <= 2000 for c in calls)
+
+
+def test_unknown_and_unbuilt_suites_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="unknown suite 'nope'"):
+        suites.get("nope")
+    with pytest.raises(SystemExit, match="not built"):
+        harness.run_suite(suites.get("mjx-train"), tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def _run_quick(names: list[str], out) -> list[dict]:
+    cmd = [sys.executable, "-m", "benchmarks", "run", *names, "--quick", "--out", str(out)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    records = [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+    assert sorted(r["suite"] for r in records) == sorted(names)
+    for rec in records:
+        h = rec["harness"]
+        assert h["quick"] is True and h["environment"]["device_kind"]
+        assert (
+            h["environment"]["versions"]["jax"]
+            and "JAX_DEFAULT_MATMUL_PRECISION" in h["environment"]
+        )
+        assert all(s.get("rc") == 0 for s in h["steps"] if "argv" in s), h["steps"]
+    return records
+
+
+def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
+    records = _run_quick(["envs", "compile"], tmp_path)
+    by = {r["suite"]: r for r in records}
+    assert {(x["env"], x["batch"]) for x in by["envs"]["results"]} == {
+        ("cartpole-cost", 1),
+        ("cartpole-cost", 8),
+    }
+    assert by["compile"]["rows"][0]["compile_s"] > 0
+    for p in tmp_path.glob("*.json"):  # named by suite, card and date
+        assert re.fullmatch(r"(envs|compile)_cpu_\d{4}-\d{2}-\d{2}\.json", p.name)
+        rec = json.loads(p.read_text())
+        rec["harness"]["quick"] = False  # as a full run: the report renders it
+        p.write_text(json.dumps(rec))
+    md = report.results_markdown(tmp_path)
+    assert "| cartpole-cost |" in _section(md, "envs") and "| point-circle |" in md
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name", ["offpolicy", "onpolicy", "scaling", "mjx", "mjx-stability"])
+def test_quick_run_of_the_heavier_suites(tmp_path, name):
+    (rec,) = _run_quick([name], tmp_path)
+    assert rec.get("rows") or rec.get("results")
