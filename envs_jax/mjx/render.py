@@ -1,4 +1,4 @@
-"""Host-side rendering of MJX rollouts with ``mujoco.Renderer`` (issue 5, item 4).
+"""Host-side rendering of MJX rollouts with ``mujoco.Renderer``.
 
 Headless: set ``MUJOCO_GL=egl`` (works on the project machines with Mesa's software EGL,
 platform notes "Rendering") or ``osmesa`` before mujoco creates a GL context; this module
@@ -46,7 +46,9 @@ def render_rollout(
         qpos: ``[T, nq]`` positions (list or array; e.g. ``states.sim.qpos`` of a rollout).
         mocap_pos: optional ``[T, nmocap, 3]`` mocap positions (Fetch).
         width, height: frame size in pixels (at most the model's offscreen buffer).
-        camera: camera id or name; -1 = MuJoCo's free camera.
+        camera: camera id or name; -1 = MuJoCo's free camera; ``"track"`` = a camera that
+            follows the first body at three times the model's extent (a running robot
+            stays in view).
 
     Returns:
         ``[T, height, width, 3]`` uint8 frames.
@@ -59,6 +61,12 @@ def render_rollout(
     if qpos.ndim != 2 or qpos.shape[1] != model.nq:
         raise ValueError(f"render: qpos must have shape [T, {model.nq}], got {qpos.shape}")
     data = mujoco.MjData(model)
+    if camera == "track":
+        camera = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(model, camera)
+        camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        camera.trackbodyid = 1
+        camera.distance = 3.0 * float(model.stat.extent)
     frames = []
     with mujoco.Renderer(model, height=height, width=width) as renderer:
         for t in range(qpos.shape[0]):

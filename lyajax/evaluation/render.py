@@ -30,10 +30,9 @@ def _qpos(sim: Any) -> jax.Array:
     return jnp.asarray(getattr(data, "qpos", jnp.zeros((0,), jnp.float32)))
 
 
-def mujoco_model(env: Any) -> Any:
-    """The CPU ``mujoco.MjModel`` of an MJX task, or ``None`` for other envs."""
-    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
-    return getattr(sim, "mj_model", None)
+def is_mjx(env: Any) -> bool:
+    """Whether ``env`` is an MJX task (it holds a CPU ``mujoco.MjModel`` to render with)."""
+    return hasattr(getattr(getattr(env, "unwrapped", env), "sim", None), "mj_model")
 
 
 def observations(loaded: Any, condition: Condition, key: jax.Array, deterministic=True):
@@ -66,29 +65,6 @@ def observations(loaded: Any, condition: Condition, key: jax.Array, deterministi
 
     obs, qpos, length = jax.jit(episode)(key)
     return np.asarray(obs), np.asarray(qpos), int(length)
-
-
-def mujoco_frames(mj_model: Any, qpos: np.ndarray, width: int = 320, height: int = 240):
-    """RGB frames ``[height, width, 3]`` uint8 of each ``qpos`` row (kinematics only)."""
-    import mujoco
-
-    data = mujoco.MjData(mj_model)
-    cam = mujoco.MjvCamera()
-    mujoco.mjv_defaultFreeCamera(mj_model, cam)
-    cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    cam.trackbodyid = 1
-    cam.distance = 3.0 * float(mj_model.stat.extent)
-    renderer = mujoco.Renderer(mj_model, height, width)
-    frames = []
-    try:
-        for q in qpos:
-            data.qpos[:] = q
-            mujoco.mj_forward(mj_model, data)
-            renderer.update_scene(data, camera=cam)
-            frames.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return frames
 
 
 def _draw_cartpole(ax, obs: np.ndarray, t: int) -> None:
@@ -200,9 +176,9 @@ def render_episode(
 ) -> Path:
     """Re-run one episode and write it to ``path`` (MuJoCo scene or matplotlib drawing)."""
     obs, qpos, length = observations(loaded, condition, key, deterministic)
-    model = mujoco_model(loaded.env)
-    if model is not None and qpos.shape[1] == model.nq:
-        frames = mujoco_frames(model, qpos[: length + 1])
-    else:
-        frames = drawn_frames(loaded.env_name, obs, length)
-    return write_frames(path, frames)
+    if is_mjx(loaded.env):
+        from envs_jax.mjx.render import env_fps, render_rollout
+
+        frames = render_rollout(loaded.env, qpos[: length + 1], camera="track")
+        return write_frames(path, list(frames), fps=round(env_fps(loaded.env)))
+    return write_frames(path, drawn_frames(loaded.env_name, obs, length))

@@ -61,16 +61,20 @@ def test_drawn_gif_has_one_frame_per_step(tmp_path):
     assert cart[0].shape[2] == 3 and not np.array_equal(cart[0], frames[0])
 
 
-def test_mujoco_frames_follow_qpos():
+def test_mujoco_tracking_frames_follow_qpos():
     code = """
 import numpy as np, envs_jax
+from envs_jax.mjx.render import render_rollout
 from lyajax.evaluation import render
 env, _ = envs_jax.make("halfcheetah-safe-fast")
-model = render.mujoco_model(env)
-q = np.tile(model.qpos0, (3, 1)); q[1, 2] = 0.8; q[2, 2] = -0.8   # body pitch
-frames = render.mujoco_frames(model, q)
-assert frames[0].shape == (240, 320, 3) and frames[0].dtype == np.uint8
-assert not np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[1], frames[2])
+assert render.is_mjx(env) and not render.is_mjx(envs_jax.make("cartpole-cost")[0])
+model = env.unwrapped.sim.mj_model
+q = np.tile(model.qpos0, (3, 1)); q[1, 2] = 0.8; q[2, 0] = 5.0   # pitched; moved 5 m ahead
+frames = render_rollout(env, q, camera="track")
+free = render_rollout(env, q[2:], camera=-1)
+assert frames.shape == (3, 240, 320, 3) and frames.dtype == np.uint8
+assert not np.array_equal(frames[0], frames[1])
+assert not np.array_equal(frames[2], free[0])   # the tracking camera moved with the body
 print("ok")
 """
     env = dict(os.environ, MUJOCO_GL="egl")
