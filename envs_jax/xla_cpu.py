@@ -4,7 +4,7 @@ On XLA:CPU (jaxlib 0.10.2) a program in which two batched LAPACK custom calls ca
 same time -- e.g. the batched Cholesky of MJX's constraint solver, vmapped over envs, in the
 reset and in the step of one program -- sometimes blocks forever: both calls wait in
 ``ParallelBatchMap`` -> ``absl::BlockingCounter::Wait`` while every intra-op worker sleeps
-(gdb, session 4). A 1024-env reset + step of ``halfcheetah-safe-fast`` repeated in a loop
+(gdb, December 2026). A 1024-env reset + step of ``halfcheetah-safe-fast`` repeated in a loop
 hung within 20 s in 7 of 7 runs; with XLA's concurrency-optimized scheduler off it ran
 40-100 s (300-880 iterations) in 8 of 8 runs without a hang. So :func:`apply` turns that scheduler
 off through ``XLA_FLAGS``, which XLA reads when it creates its CPU client: importing

@@ -1,4 +1,4 @@
-"""Scale past one device with JAX's own sharding (issue 6): a 1-D mesh, seeds and envs on it.
+"""Scale past one device with JAX's own sharding: a 1-D mesh, seeds and envs on it.
 
 Everything here is ``jax.jit`` with ``NamedSharding`` in/out shardings over a 1-D
 :class:`jax.sharding.Mesh` whose single axis is :data:`AXIS`; XLA's SPMD partitioner does

@@ -1,6 +1,6 @@
 """Learning (marker slow): LSAC keeps ``cartpole-safe``'s constraint while reward-SAC breaks it.
 
-Issue 3 §6: "LSAC on ``cartpole-safe`` ends with zero safety cost in evaluation while SAC
+The learning target: "LSAC on ``cartpole-safe`` ends with zero safety cost in evaluation while SAC
 (reward) violates". The env (``envs_jax/classic/cartpole.py``) rewards standing upright and
 moving toward x = 6 m (eq. 5-2, the code's weights), while the constraint is |x| <= 4 m
 (thesis §5-1-1); the safety cost b of eq. (5-3) already turns on at |x| > 0.8 * 4 = 3.2 m.
