@@ -38,11 +38,11 @@ def _rows(path) -> int:
         return 0
 
 
-def _interrupt(cmd, out, sig, env) -> tuple[int, str]:
-    """Start ``cmd``, send ``sig`` once two chunks (4 rows) are in metrics.csv."""
+def _interrupt(cmd, out, sig, env, chunks=2) -> tuple[int, str]:
+    """Start ``cmd``, send ``sig`` once ``chunks`` chunks (2 rows each) are in metrics.csv."""
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     t0 = time.monotonic()
-    while _rows(out / runs.METRICS) < 4 and proc.poll() is None:
+    while _rows(out / runs.METRICS) < 2 * chunks and proc.poll() is None:
         assert time.monotonic() - t0 < 240, "the run did not start"
         time.sleep(0.005)
     proc.send_signal(sig)
@@ -63,18 +63,30 @@ def _same_run(a, b) -> None:
 
 @pytest.mark.slow
 def test_signals_then_resume_equal_the_uninterrupted_run(tmp_path):
+    _signals_then_resume(tmp_path, rounds=1)
+
+
+@pytest.mark.heavy
+def test_signals_at_random_chunks_five_times_each(tmp_path):
+    _signals_then_resume(tmp_path, rounds=5)
+
+
+def _signals_then_resume(tmp_path, rounds: int) -> None:
+    """Each signal ``rounds`` times (after chunk 2, then at random chunks 1-15)."""
+    rng = np.random.default_rng(0)
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     cache = tmp_path / "xla"
     base = ["--algo", "sac", "--env", "cartpole-cost", *STEPS, *TINY]
     full = tmp_path / "full"
     done = subprocess.run(_train(cache, *base, "--out", str(full)), env=env, capture_output=True)
     assert done.returncode == 0, done.stderr.decode()[-2000:]
-    for sig, code in EXPECTED.items():
-        out = tmp_path / sig.name
+    for (sig, code), k in [(item, k) for item in EXPECTED.items() for k in range(rounds)]:
+        chunks = 2 if k == 0 else int(rng.integers(1, 16))
+        out = tmp_path / f"{sig.name}-{k}"
         # SIGKILL cannot be caught: only the checkpoints written so far survive it
         secs = "0" if sig == signal.SIGKILL else "1e9"
         cmd = _train(cache, *base, "--out", str(out), "--checkpoint-secs", secs)
-        rc, err = _interrupt(cmd, out, sig, env)
+        rc, err = _interrupt(cmd, out, sig, env, chunks)
         assert rc == code, err[-2000:]
         assert (out / runs.CHECKPOINT).exists() and not (out / runs.PARAMS).exists()
         if sig != signal.SIGKILL:
