@@ -15,6 +15,13 @@ Solver variants:
 * ``"fast"``: Newton, 1 iteration, 4 line-search steps (brax's MJX ant setting).
   Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_halfcheetah.py``
   (``test_fast_solver_drift``).
+  It is not safe to train HalfCheetah on: ``benchmarks/mjx_stability.py`` on CPU (MJX 3.17,
+  float32, 64 envs, 256 k uniform-random-action steps, December 2026) counted 4 diverged
+  steps (156 per 1e7) and 153 accepted steps with safety cost above 1e3 (root speed up to
+  51 m/s; the XML solver peaks at 3.3 m/s); Newton with 2 iterations (``--fast-iterations
+  2``) gave none of either (largest safety cost 2.6), at 0.55x the 1-iteration CPU rate.
+  CPU MuJoCo agrees: 3 blow-ups in 1e5 steps at 1 iteration, none in 1e6 at 2. Ant is
+  stable at every setting tried (0 in 1.0e5 MJX and 4e4 CPU MuJoCo steps).
 
 Physics failure policy (what a learner may see). After every substep the guard checks
 the velocities against a bound derived from the model (:func:`velocity_bound`):
