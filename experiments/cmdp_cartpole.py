@@ -8,21 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, cmdp_runs, main
 
 ENV = "cartpole-safe"
 EXPERIMENT = Experiment(
     name="cmdp_cartpole",
     claim="LSAC converges to (almost) zero safety cost at a higher return than SSAC; SSAC "
     "fails to find a safe policy (thesis Figs. 5-12, 5-13).",
-    runs={
-        "lsac": ("lsac", ENV, (), None),
-        "ssac": ("ssac", ENV, (), None),
-        "sac": ("sac", ENV, (), None),
-        "lppo": ("lppo", ENV, (), None),
-        "sppo": ("sppo", ENV, (), None),
-        "ppo": ("ppo", ENV, (), None),
-    },
+    runs=cmdp_runs(ENV),
 )
 
 if __name__ == "__main__":

@@ -8,21 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, cmdp_runs, main
 
 ENV = "point-circle"
 EXPERIMENT = Experiment(
     name="cmdp_point_circle",
     claim="LSAC and LPPO converge to (almost) zero safety cost at a reasonable return; "
     "SAC and PPO stay unsafe (thesis Figs. 5-14, 5-15).",
-    runs={
-        "lsac": ("lsac", ENV, (), None),
-        "ssac": ("ssac", ENV, (), None),
-        "sac": ("sac", ENV, (), None),
-        "lppo": ("lppo", ENV, (), None),
-        "sppo": ("sppo", ENV, (), None),
-        "ppo": ("ppo", ENV, (), None),
-    },
+    runs=cmdp_runs(ENV),
 )
 
 if __name__ == "__main__":

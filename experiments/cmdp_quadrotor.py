@@ -8,21 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, cmdp_runs, main
 
 ENV = "quadrotor-safe"
 EXPERIMENT = Experiment(
     name="cmdp_quadrotor",
     claim="LSAC keeps the safety cost near zero while SSAC and SPPO swing (thesis Figs. "
     "5-22, 5-23).",
-    runs={
-        "lsac": ("lsac", ENV, (), None),
-        "ssac": ("ssac", ENV, (), None),
-        "sac": ("sac", ENV, (), None),
-        "lppo": ("lppo", ENV, (), None),
-        "sppo": ("sppo", ENV, (), None),
-        "ppo": ("ppo", ENV, (), None),
-    },
+    runs=cmdp_runs(ENV),
 )
 
 if __name__ == "__main__":

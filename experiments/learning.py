@@ -53,6 +53,20 @@ class Experiment:
     metrics: tuple = ("eval/return", "eval/safety_cost")
 
 
+def cmdp_runs(env: str) -> dict:
+    """The six CMDP algorithms of the thesis's safe-RL figures at their default settings."""
+    return {a: (a, env, (), None) for a in ("lsac", "ssac", "sac", "lppo", "sppo", "ppo")}
+
+
+def mdp_runs(env: str, alpha3_cost: float, steps: int | None = None) -> dict:
+    """LAC with the value and the cost Lyapunov function (Table 5-3's alpha3), and SAC."""
+    return {
+        "lac-value": ("lac", env, (), steps),
+        "lac-cost": ("lac", env, ("lyapunov=cost", f"alpha3={alpha3_cost}"), steps),
+        "sac": ("sac", env, (), steps),
+    }
+
+
 def quick_sets(algo: str) -> tuple:
     """The --quick loop settings of an algorithm's family."""
     return ON_QUICK if algo in ON_POLICY else OFF_QUICK

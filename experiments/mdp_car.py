@@ -9,18 +9,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, main, mdp_runs
 
 ENV = "car"
 EXPERIMENT = Experiment(
     name="mdp_car",
     claim="LAC learns to drive the car around the obstacle at a cost comparable to SAC "
     "(thesis section 5-1-7).",
-    runs={
-        "lac-value": ("lac", ENV, (), None),
-        "lac-cost": ("lac", ENV, ("lyapunov=cost", "alpha3=0.5"), None),
-        "sac": ("sac", ENV, (), None),
-    },
+    runs=mdp_runs(ENV, alpha3_cost=0.5, steps=None),
     metrics=("eval/cost", "eval/length"),
 )
 

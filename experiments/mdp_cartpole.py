@@ -8,18 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, main, mdp_runs
 
 ENV = "cartpole-cost"
 EXPERIMENT = Experiment(
     name="mdp_cartpole",
     claim="LAC with the value Lyapunov function reaches the state-of-the-art cost with less "
     "variance than SAC; the cost Lyapunov function does worse (thesis Fig. 5-9).",
-    runs={
-        "lac-value": ("lac", ENV, (), 600_000),
-        "lac-cost": ("lac", ENV, ("lyapunov=cost", "alpha3=0.8"), 600_000),
-        "sac": ("sac", ENV, (), 600_000),
-    },
+    runs=mdp_runs(ENV, alpha3_cost=0.8, steps=600_000),
     metrics=("eval/cost", "eval/length"),
 )
 

@@ -9,18 +9,14 @@ from __future__ import annotations
 
 import sys
 
-from experiments.learning import Experiment, main
+from experiments.learning import Experiment, main, mdp_runs
 
 ENV = "quadrotor-cost"
 EXPERIMENT = Experiment(
     name="mdp_quadrotor",
     claim="LAC reaches the state-of-the-art cost on the Quadrotor, with the value or the cost "
     "Lyapunov function (thesis Fig. 5-11).",
-    runs={
-        "lac-value": ("lac", ENV, (), None),
-        "lac-cost": ("lac", ENV, ("lyapunov=cost", "alpha3=0.2"), None),
-        "sac": ("sac", ENV, (), None),
-    },
+    runs=mdp_runs(ENV, alpha3_cost=0.2, steps=None),
     metrics=("eval/cost", "eval/length"),
 )
 
