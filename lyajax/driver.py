@@ -221,6 +221,9 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     restored = restore(run_dir, template, fingerprint) if opts.resume else None
     if opts.resume and restored is None:
         print(f"{run_dir}: no checkpoint yet; starting again from env step 0", file=sys.stderr)
+    log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
+    if restored is not None:
+        log.load(restored[1])  # before compiling: a missing or short metrics.csv fails now
     if restored is not None and restored[1] == n_evals:  # finished: nothing to compile
         print(f"{run_dir}: already finished; nothing to train", file=sys.stderr)
         runs.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
@@ -228,10 +231,8 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
                 "stopped_by": None}  # fmt: skip
     keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
     print(f"compiled {desc} ({chunk_evals} eval(s) per call) in {compile_s:.1f} s", file=sys.stderr)
-    log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
     if restored is not None:
         carry, done = restored
-        log.load(done)
     else:
         carry, done = init(keys), 0
     loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, opts.checkpoint_secs, (carry, done))

@@ -205,3 +205,9 @@ def test_resume_of_a_finished_run_trains_nothing(fake, tmp_path, capsys, monkeyp
     assert "already finished; nothing to train" in capsys.readouterr().err
     with np.load(out / runs.PARAMS) as z, np.load(io.BytesIO(params)) as z0:
         np.testing.assert_array_equal(z["['w']"], z0["['w']"])
+
+
+def test_missing_metrics_is_refused_before_compiling(stopped, no_compile, capsys):
+    (stopped / runs.METRICS).unlink()
+    assert cli.main(RESUME + [str(stopped)]) == 2
+    assert f"{stopped / runs.METRICS} not found" in capsys.readouterr().err
