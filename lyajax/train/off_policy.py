@@ -29,7 +29,10 @@ Conventions every off-policy agent follows (SAC, LAC here; LSAC, SSAC, DDPG, LDD
   ``run(carry, num_chunks) -> (carry, metrics)``, ``train(key, hparams=None)``. So
   ``jax.vmap(trainer.train)(keys)`` sweeps seeds and ``jax.vmap(trainer.train)(keys, hb)``
   sweeps hyperparameters. Each chunk ends with one deterministic evaluation on separate
-  eval envs (:func:`lyajax.rollout.evaluate`); metrics leaves are ``[num_chunks]``.
+  eval envs (:func:`lyajax.rollout.evaluate`); metrics leaves are ``[num_chunks]``. For
+  envs that report ``info["diverged"]`` (the MJX tasks) ``train/diverged`` counts the
+  chunk's diverged env steps (summed over envs) and ``eval/diverged`` the evaluation
+  episodes that ended in one.
 - **Warm-up.** The first ``warmup_steps`` env steps use uniform random actions and no
   gradient step is applied before then (code: training starts after ``min_memory_size =
   1000`` transitions, notes §1.0). Updates are computed but discarded (``jnp.where``)
