@@ -238,22 +238,9 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
     loop.guard, loop.budget, loop.fingerprint = guard, budget, fingerprint
     bar = _progress(n_evals * spe, len(seeds), done * spe, opts.progress, desc)
-    t0, stopped_by = time.perf_counter(), None
+    t0 = time.perf_counter()
     try:
-        chunks = 0
-        while loop.done < n_evals:
-            if max_chunks is not None and chunks >= max_chunks:
-                stopped_by = "--max-chunks"
-                break
-            if not budget.next_chunk_fits():
-                stopped_by = "--time-limit"
-                break
-            t_chunk = budget.clock()
-            loop.step(final=loop.done + chunk_evals == n_evals)
-            budget.record_chunk(budget.clock() - t_chunk)
-            bar.update(loop.done * spe, loop.last)
-            chunks += 1
-        loop.save()
+        stopped_by = _chunks(loop, bar, n_evals, max_chunks, budget)
     except KeyboardInterrupt as e:
         guard.stopping = True  # a second signal must not tear the checkpoint below
         loop.save()
@@ -271,6 +258,25 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         runs.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
     return {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
             "evals_done": loop.done, "finished": finished, "stopped_by": stopped_by}  # fmt: skip
+
+
+def _chunks(loop: _Loop, bar, n_evals: int, max_chunks: int | None, budget) -> str | None:
+    """Run chunks to the end, ``max_chunks`` or the budget; checkpoint; say which stopped it."""
+    stopped_by, chunks = None, 0
+    while loop.done < n_evals:
+        if max_chunks is not None and chunks >= max_chunks:
+            stopped_by = "--max-chunks"
+            break
+        if not budget.next_chunk_fits():
+            stopped_by = "--time-limit"
+            break
+        t_chunk = budget.clock()
+        loop.step(final=loop.done + loop.chunk_evals == n_evals)
+        budget.record_chunk(budget.clock() - t_chunk)
+        bar.update(loop.done * loop.spe, loop.last)
+        chunks += 1
+    loop.save()
+    return stopped_by
 
 
 class _Loop:
