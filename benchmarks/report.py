@@ -12,7 +12,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from benchmarks import tables
+from benchmarks import plots, tables
 from benchmarks.adapters import Result, load_all
 from benchmarks.headline import headline
 from benchmarks.suites import SUITES
@@ -112,6 +112,8 @@ def section(suite: str, results: Sequence[Result]) -> str:
         if mine:
             parts += [f"### {title}", TABLES[suite](mine)]
     mine = _by_suite(results, suite)
+    if suite in plots.PLOTS and plots.svg(suite, mine):
+        parts.append(f"![{suite} throughput by card](plots/{suite}.svg)")
     parts.append(tables.files_list(mine) if mine else tables.NONE)
     return "\n\n".join(parts)
 
@@ -151,12 +153,20 @@ def replace_block(text: str, block: str) -> str:
 
 
 def write(folder: Path, markdown: Path, readme: Path, *, check: bool = False) -> list[Path]:
-    """Regenerate both files; returns those that changed (with ``check``: would change)."""
+    """Regenerate RESULTS.md, its plots and the README block; returns the changed files.
+
+    With ``check`` nothing is written: the return value lists the files that would change.
+    """
     results = load_all(folder)
     new = {markdown: results_markdown(folder)}
     new[readme] = replace_block(readme.read_text(), headline(results))
+    for suite in plots.PLOTS:
+        text = plots.svg(suite, results)
+        if text:
+            new[markdown.parent / "plots" / f"{suite}.svg"] = text
     changed = [p for p, text in new.items() if not p.exists() or p.read_text() != text]
     if not check:
         for p in changed:
+            p.parent.mkdir(parents=True, exist_ok=True)
             p.write_text(new[p])
     return changed

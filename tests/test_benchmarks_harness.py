@@ -26,6 +26,10 @@ def test_committed_results_md_is_the_fresh_report():
     # a diff after `python -m benchmarks report` on a clean checkout is empty
     assert report.RESULTS_MD.read_text() == report.results_markdown()
     assert report.write(report.RESULTS_DIR, report.RESULTS_MD, report.README, check=True) == []
+    embedded = re.findall(r"\]\((plots/[a-z-]+\.svg)\)", report.RESULTS_MD.read_text())
+    assert embedded, "a throughput plot per suite with results"
+    for rel in embedded:  # the plots are committed and regenerate byte for byte (checked above)
+        assert (report.RESULTS_MD.parent / rel).read_text().startswith("<?xml")
 
 
 def test_readme_headline_block_is_generated_and_alone():

@@ -1,0 +1,112 @@
+"""Throughput plots of the report: one SVG per suite, one panel per card (or file).
+
+Drawn with matplotlib's Agg backend into ``benchmarks/plots/<suite>.svg`` with a fixed hash
+salt, text kept as text and no date, so the same results give the same bytes (the
+report's "no diff after regenerating" holds for the plots too).
+"""
+
+from __future__ import annotations
+
+import io
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from benchmarks.adapters import Result  # noqa: E402
+
+Series = dict[str, list[tuple[float, float]]]  # line label -> [(x, y)]
+Panel = tuple[str, Series]  # title, lines
+
+
+def _envs(results: Sequence[Result]) -> list[Panel]:
+    panels = []
+    for res in results:
+        lines: Series = defaultdict(list)
+        for r in res.rows:
+            lines[r["env"]].append((r["batch"], r["env_steps_per_s"]))
+        panels.append((f"{res.card}, {res.date}", dict(lines)))
+    return panels
+
+
+def _mjx(results: Sequence[Result]) -> list[Panel]:
+    by_card: dict[str, Series] = defaultdict(lambda: defaultdict(list))
+    dates: dict[str, set[str]] = defaultdict(set)
+    for res in results:
+        if not res.gpu or res.conditions and "control" in res.conditions:
+            continue
+        for r in res.rows:
+            if r.get("raw_baseline"):  # current raw baseline only
+                by_card[res.card][r["env"]].append((r["batch"], r["env_steps_per_s"]))
+                dates[res.card].add(res.date)
+    return [
+        (f"{card}, {', '.join(sorted(dates[card]))}", dict(lines))
+        for card, lines in sorted(by_card.items())
+    ]
+
+
+def _offpolicy(results: Sequence[Result]) -> list[Panel]:
+    panels = []
+    for res in results:
+        lines: Series = defaultdict(list)
+        for r in res.rows:
+            lines[f"{r['impl']} {r['algo']}"].append((r["seeds"], r["env_steps_per_s"]))
+        panels.append((f"{res.card}, {res.date}", dict(lines)))
+    return panels
+
+
+def _onpolicy(results: Sequence[Result]) -> list[Panel]:
+    panels = []
+    for res in results:
+        lines: Series = defaultdict(list)
+        for r in res.rows:
+            if r.get("env_steps_per_s"):
+                lines[f"{r.get('peer')} {r['algo']}"].append((r["seeds"], r["env_steps_per_s"]))
+        if any(k.startswith("lyajax") for k in lines):
+            panels.append((f"{res.card}, {res.date}", dict(lines)))
+    return panels
+
+
+def _scaling(results: Sequence[Result]) -> list[Panel]:
+    panels = []
+    for res in results:
+        lines: Series = defaultdict(list)
+        for r in res.rows:
+            lines[r["case"]].append((r["devices"], r["env_steps_per_s"]))
+        panels.append((f"{res.card}, {res.date}", dict(lines)))
+    return panels
+
+
+#: suite -> (panels, x label, y label)
+PLOTS: dict[str, tuple[Callable[[Sequence[Result]], list[Panel]], str, str]] = {
+    "envs": (_envs, "parallel envs", "env steps/s"),
+    "mjx": (_mjx, "parallel envs", "env steps/s (ours)"),
+    "offpolicy": (_offpolicy, "vmapped seeds", "seed-steps/s"),
+    "onpolicy": (_onpolicy, "vmapped seeds", "env steps/s"),
+    "scaling": (_scaling, "devices", "env steps/s"),
+}
+
+
+def svg(suite: str, results: Sequence[Result]) -> str | None:
+    """The SVG text of ``suite``'s plot, or ``None`` when there is nothing to draw."""
+    make, xlabel, ylabel = PLOTS[suite]
+    panels = [p for p in make([r for r in results if r.suite == suite]) if p[1]]
+    if not panels:
+        return None
+    with plt.rc_context({"svg.hashsalt": "lyajax-benchmarks", "svg.fonttype": "none"}):
+        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
+        for ax, (title, lines) in zip(axes[0], panels, strict=True):
+            for label, points in sorted(lines.items()):
+                xs, ys = zip(*sorted(points), strict=True)
+                ax.plot(xs, ys, marker="o", label=label)
+            ax.set(xscale="log", yscale="log", title=title, xlabel=xlabel, ylabel=ylabel)
+            ax.grid(True, which="major", alpha=0.3)
+            ax.legend(fontsize="x-small")
+        fig.tight_layout()
+        buf = io.StringIO()
+        fig.savefig(buf, format="svg", metadata={"Date": None})
+        plt.close(fig)
+    return buf.getvalue()
