@@ -90,15 +90,23 @@ PLOTS: dict[str, tuple[Callable[[Sequence[Result]], list[Panel]], str, str]] = {
 }
 
 
+def panels(suite: str, results: Sequence[Result]) -> list[Panel]:
+    """The non-empty panels of ``suite``'s plot (none: the suite gets no plot)."""
+    if suite not in PLOTS:
+        return []
+    return [p for p in PLOTS[suite][0]([r for r in results if r.suite == suite]) if p[1]]
+
+
 def svg(suite: str, results: Sequence[Result]) -> str | None:
     """The SVG text of ``suite``'s plot, or ``None`` when there is nothing to draw."""
-    make, xlabel, ylabel = PLOTS[suite]
-    panels = [p for p in make([r for r in results if r.suite == suite]) if p[1]]
-    if not panels:
+    _, xlabel, ylabel = PLOTS[suite]
+    panels_ = panels(suite, results)
+    if not panels_:
         return None
     with plt.rc_context({"svg.hashsalt": "lyajax-benchmarks", "svg.fonttype": "none"}):
-        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False)
-        for ax, (title, lines) in zip(axes[0], panels, strict=True):
+        n = len(panels_)
+        fig, axes = plt.subplots(1, n, figsize=(5 * n, 3.6), squeeze=False)
+        for ax, (title, lines) in zip(axes[0], panels_, strict=True):
             for label, points in sorted(lines.items()):
                 xs, ys = zip(*sorted(points), strict=True)
                 ax.plot(xs, ys, marker="o", label=label)

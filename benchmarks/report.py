@@ -112,7 +112,7 @@ def section(suite: str, results: Sequence[Result]) -> str:
         if mine:
             parts += [f"### {title}", TABLES[suite](mine)]
     mine = _by_suite(results, suite)
-    if suite in plots.PLOTS and plots.svg(suite, mine):
+    if plots.panels(suite, mine):
         parts.append(f"![{suite} throughput by card](plots/{suite}.svg)")
     parts.append(tables.files_list(mine) if mine else tables.NONE)
     return "\n\n".join(parts)
