@@ -22,7 +22,7 @@ CITING_FILES = ("README.md", "CHANGELOG.md")
 SKIP_DIRS = {".venv", ".git", "__pycache__", "runs", "results", "lyajax.egg-info"}
 TEXT_SUFFIXES = {".py", ".md", ".toml", ".sh", ".txt", ".cfg", ".yml", ".yaml", ".ini"}
 # built by concatenation so that this file does not match itself
-OUTSIDE_REFERENCES = ("../" + "shared", "shared/" + "DESIGN.md")
+OUTSIDE_REFERENCES = ("../" + "shared", "shared/" + "DESIGN.md", "original_code" + "_notes.md")
 
 _SECTION = r"§\d+(?:\.\d+)*(?:\([a-d]\)|[a-d](?![a-z]))?"
 _LIST = rf"{_SECTION}(?:\s*(?:,|/|and|&)\s*{_SECTION})*"

@@ -2,7 +2,7 @@
 
 Source: the thesis ports the open-source Crazyflie MATLAB simulator (github.com/yrlu/quadrotor)
 into a gym env; the constants and the step below follow that simulator and the thesis env code
-as described in ``reference/original_code_notes.md`` §2.9 ("notes §2.9").
+as described in ``docs/notes.md`` §2.9 ("notes §2.9").
 
 Model (all SI units, float32):
 
