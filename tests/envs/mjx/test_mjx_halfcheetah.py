@@ -218,3 +218,33 @@ def test_render_smoke(safe, tmp_path):
     assert (tmp_path / "cheetah.gif").stat().st_size > 100 and path.endswith(".gif")
     with pytest.raises(ValueError, match="qpos must have shape"):
         render_rollout(env, np.zeros((2, 3)))
+
+
+@pytest.mark.heavy  # a second HalfCheetah program: 19 s more compile on an idle 2-core CPU
+def test_model_edited_to_explode_never_hands_out_a_value_above_the_bound():
+    """Actuator gears x 1000 (120 kN m at the back thigh): the physics blows up within a few
+    random-action steps; every step is either flagged and discarded or within the bound."""
+    from envs_jax.mjx.base import MjxTask
+
+    env = HalfCheetah("safe", "fast")
+    env.sim = MjxTask(env.sim.xml_path, env.frame_skip, "fast", edit=_scale_gears)
+    params = env.default_params()
+    bound = env.sim.qvel_bound
+
+    @jax.jit
+    def rollout(key):
+        def one(state, k):
+            k_a, k_s = jax.random.split(k)
+            nxt = env.step(k_s, state, jax.random.uniform(k_a, (6,), minval=-1, maxval=1), params)
+            stats = (nxt.info["diverged"], jnp.max(jnp.abs(nxt.sim.qvel) / bound), nxt.reward)
+            return nxt, stats
+
+        return jax.lax.scan(one, env.reset(key, params), jax.random.split(key, 20))[1]
+
+    diverged, ratio, reward = (np.asarray(x) for x in rollout(jax.random.key(0)))
+    assert diverged.sum() >= 1  # it did explode, and the guard saw it
+    assert np.all(ratio <= 1.0) and np.all(np.isfinite(reward)) and np.all(np.abs(reward) < 1e3)
+
+
+def _scale_gears(m):
+    m.actuator_gear[:, 0] *= 1000.0
