@@ -59,6 +59,9 @@ def envs_tables(results: Sequence[Result]) -> str:
         return NONE
     parts = []
     for res in results:
+        if not res.rows:  # killed before its first row
+            parts.append(f"**{res.card}, {res.date}** (`{res.file}`): no row finished.")
+            continue
         cfg = res.record.get("config", {})
         parts.append(
             f"**{res.card}, {res.date}** (`{res.file}`; scan of {cfg.get('steps')} steps, "

@@ -119,7 +119,11 @@ def test_report_reads_a_harness_file_and_leaves_quick_runs_out(tmp_path):
     (folder / "envs_cpu_2026-12-20.json").write_text(
         json.dumps(rec | {"harness": {"quick": True, "environment": env | {"utc": "2026-12-21"}}})
     )
+    killed = folder / "envs_cpu_2026-12-22.json"  # a run killed before its first row
+    killed.write_text(json.dumps({"suite": "envs", "rows": [], "harness": {"quick": False,
+                                  "environment": env | {"utc": "2026-12-22"}}}))  # fmt: skip
     md = report.results_markdown(folder)
+    assert f"(`{killed.name}`): no row finished" in md
     assert f"**NVIDIA H100 80GB HBM3, 2026-12-20** (`{path.name}`" in md
     assert "1.23 k" in _section(md, "envs") and "2026-12-21" not in md
 
