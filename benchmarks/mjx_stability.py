@@ -28,10 +28,12 @@ keeps its finished rows. ``--fast-iterations`` / ``--fast-ls-iterations`` change
 One compiled call is ``--num-envs x --unroll`` env steps (4096 x 50 = 204 800 by default);
 the ``--max-seconds`` cap is checked between calls, so a call of a slow solver (``ant-safe``:
 ~14 k env steps/s at 4096 envs on one H100, December 2026) may overrun it by one call.
-GPU, about 4 minutes on one H100 (compiles ~12-40 s per name)::
+GPU, about 4 minutes on one H100 (compiles ~12-50 s per name): ``python -m benchmarks run
+mjx-stability`` (``benchmarks/suites.py``: these four names, ``--max-seconds 25``, and the
+file stamped for ``benchmarks/results``), or directly::
 
     python -m benchmarks.mjx_stability --names halfcheetah-safe-fast ant-safe-fast \
-        halfcheetah-safe ant-safe --max-seconds 25 --out benchmarks/results/mjx_stability.json
+        halfcheetah-safe ant-safe --max-seconds 25 --out mjx_stability.json
 
 CPU smoke run: ``--tiny`` (4 envs, 40 steps, one name unless ``--names``). Any registered
 env name is accepted (classic envs have no bound: their ``peak_qvel_ratio`` is null).
@@ -219,7 +221,7 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--fast-iterations", type=int, default=None, help="'fast' variant iterations")
     p.add_argument("--fast-ls-iterations", type=int, default=None, help="its line-search steps")
     p.add_argument("--tiny", action="store_true", help="CPU smoke run: 4 envs, 40 steps")
-    p.add_argument("--out", default=None, help="JSON path (default: results/mjx_stability_<dev>)")
+    p.add_argument("--out", default=None, help="JSON path (default: ./mjx_stability_<device>)")
     args = p.parse_args(argv)
     if args.tiny:
         args.num_envs, args.unroll, args.steps = 4, 10, 40
@@ -245,7 +247,7 @@ def main(argv=None) -> dict:
         if getattr(args, f"fast_{opt}") is not None:
             fast[opt] = getattr(args, f"fast_{opt}")
     base.SOLVERS["fast"] = fast
-    out = args.out or f"benchmarks/results/mjx_stability_{common.device_tag()}.json"
+    out = args.out or f"mjx_stability_{common.device_tag()}.json"
     config = {k: v for k, v in vars(args).items() if k != "out"} | {"fast_solver": fast}
     record = {"environment": common.environment_record(), "config": config, "rows": []}
     for name in names:
