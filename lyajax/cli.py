@@ -410,6 +410,10 @@ def make_parser() -> argparse.ArgumentParser:
     pl.add_argument("--labels", nargs="+", help="legend entries (default: algorithm names)")
     pl.add_argument("--out", help="image file (default RUN_DIR/<metric>.png)")
     pl.set_defaults(fn=cmd_plot)
+
+    from lyajax.evaluation.command import add_parser as add_eval_parser
+
+    add_eval_parser(sub)
     return p
 
 
