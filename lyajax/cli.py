@@ -1,4 +1,4 @@
-"""The lyajax command line: list environments and algorithms, train and plot runs.
+"""The lyajax command line: list environments and algorithms, train, evaluate and plot runs.
 
 ``lyajax train`` builds one trainer for all seeds (``vmap``), compiles its chunked form
 once, and drives it from the host: after every compiled chunk it appends the chunk's
