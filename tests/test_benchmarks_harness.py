@@ -54,7 +54,14 @@ def test_tables_have_their_columns_and_every_row_names_card_date_file():
     md = report.results_markdown()
     heads = {
         "envs": ["| env |", "envs (steps/s)", "compile s"],
-        "mjx": ["ours / raw", "brax code, our model", "ours / that", "raw baseline", "| file |"],
+        "mjx": [
+            "ours / raw",
+            "brax code, our model",
+            "ours / brax code",
+            "ours / brax robot",
+            "raw baseline",
+            "| file |",
+        ],
         "offpolicy": ["seed-steps/s", "x SB3", "wall / one seed"],
         "onpolicy": ["vs brax", "wall / one seed", "compile s"],
         "compile": ["lower s", "XLA compile s"],
