@@ -270,7 +270,7 @@ def stability_table(results: Sequence[Result]) -> str:
         "95 % upper per 1e7",
         "non-finite",
         "implausible",
-        "peak |qvel| / bound",
+        "peak max-abs qvel / bound",
         "file",
     ]
     rows = [
