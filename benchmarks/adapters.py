@@ -66,7 +66,7 @@ def versions_text(env: dict, suite: str) -> str:
     keep = [(k, short) for k, short in _VERSION_KEYS if have.get(k)]
     if suite in ("envs", "offpolicy", "compile", "scaling"):  # no MJX / brax in these
         keep = [(k, s) for k, s in keep if k not in ("mujoco-mjx", "brax")]
-    if suite != "offpolicy":
+    if suite not in ("offpolicy", "mjx-train"):  # the SB3 peer's versions
         keep = [(k, s) for k, s in keep if k not in ("stable-baselines3", "torch")]
     return ", ".join(f"{short} {have[k]}" for k, short in keep)
 

@@ -85,13 +85,19 @@ Lowering and XLA compile seconds of one trainer program, by how the env resets a
 it and whether the env step is traced once (`TraceOnce`); cache rows time a small
 `lyajax train` run cold and warm with `--compile-cache`.""",
     "mjx-train": """\
-The MuJoCo training goals against Stable-Baselines3 and brax SAC / PPO: no script measures
-them yet.""",
+The MuJoCo training goals as a user meets them: one `lyajax train` process per row with the
+command line's defaults for the env, ten seeds in one compiled program. Compile and run
+seconds are the ones the command prints; the process wall time includes imports and compile
+(what a goal stated as wall time counts); seed-steps/s counts all seeds over the run
+seconds. "x SB3" divides it by Stable-Baselines3's env steps/s of the same algorithm family
+on gymnasium's `HalfCheetah-v5` (CPU MuJoCo, one torch thread) in the same file: a
+different simulator of the same robot, as a user would otherwise run it.""",
 }
 
 TABLES = {"envs": tables.envs_tables, "mjx": tables.mjx_table, "offpolicy": tables.offpolicy_table,
           "onpolicy": tables.onpolicy_table, "scaling": tables.scaling_table,
-          "compile": tables.compile_table, "mjx-stability": tables.stability_table}  # fmt: skip
+          "compile": tables.compile_table, "mjx-stability": tables.stability_table,
+          "mjx-train": tables.mjx_train_table}  # fmt: skip
 
 
 def _by_suite(results: Sequence[Result], suite: str, gpu: bool | None = None) -> list[Result]:

@@ -47,6 +47,13 @@ class Suite:
 
 _FAST_MJX = ("halfcheetah-safe-fast", "ant-safe-fast")
 _MJX_NAMES = (*_FAST_MJX, "halfcheetah-safe", "ant-safe")
+# a small SAC run of `lyajax train` (the plumbing of mjx-train on a classic env, CPU)
+_TINY_SETS = tuple(
+    x
+    for s in ("hidden=16,16", "eval_every=500", "warmup_steps=200", "eval_episodes=2",
+              "grad_steps_per_iter=4", "batch_size=32", "env.max_steps=50")
+    for x in ("--set", s)
+)  # fmt: skip
 
 SUITES: dict[str, Suite] = {
     s.name: s
@@ -155,8 +162,38 @@ SUITES: dict[str, Suite] = {
         ),
         Suite(
             name="mjx-train",
-            description="the MuJoCo training goals vs SB3 and brax SAC / PPO",
-            built=False,
+            description="lyajax train on the MJX tasks, ten seeds, vs SB3 on gymnasium MuJoCo",
+            peer="Stable-Baselines3 SAC / PPO on HalfCheetah-v5 (its own CPU process)",
+            steps=(
+                Step(
+                    module="mjx_train",
+                    args=(
+                        "--rows",
+                        "ppo:halfcheetah-safe",
+                        "lppo:ant-safe",
+                        "--seeds",
+                        "10",
+                        "--steps",
+                        "1000000",
+                    ),
+                    quick=(
+                        "--rows",
+                        "sac:cartpole-cost",
+                        "--seeds",
+                        "2",
+                        "--steps",
+                        "1000",
+                        *_TINY_SETS,
+                    ),
+                    timeout_s=400,
+                ),
+                Step(
+                    module="mjx_train",
+                    args=("--rows", "--peer", "sb3", "--sb3-steps", "5000", "--append"),
+                    quick=None,
+                    timeout_s=150,
+                ),
+            ),  # fmt: skip
         ),
         Suite(
             name="scaling",

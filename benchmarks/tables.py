@@ -290,3 +290,23 @@ def stability_table(results: Sequence[Result]) -> str:
         for r in res.rows
     ]
     return markdown_table(rows, head) if rows else NONE
+
+
+_FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
+
+
+def mjx_train_table(results: Sequence[Result]) -> str:
+    head = ["card", "date", "impl", "algo", "env", "seeds", "steps / seed", "compile s",
+            "run s", "process wall s", "seed-steps/s", "x SB3", "file"]  # fmt: skip
+    rows = []
+    for res in results:
+        sb3 = {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
+        for r in res.rows:
+            peer = sb3.get(_FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
+            note = r.get("skipped") or ("failed" if r.get("failed") else None)
+            rate = r.get("env_steps_per_s") or note
+            rows.append([*where(res), r["impl"], r["algo"], r["env"], r["seeds"], r["steps"],
+                         fixed(r.get("compile_s")), fixed(r.get("run_s") or r.get("wall_s")),
+                         fixed(r.get("process_wall_s")), rate,
+                         ratio(r.get("env_steps_per_s"), peer), f"`{res.file}`"])  # fmt: skip
+    return markdown_table(rows, head) if rows else NONE

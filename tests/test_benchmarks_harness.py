@@ -147,9 +147,11 @@ def test_gpu_commands_fit_the_device_budget():
 def test_unknown_and_unbuilt_suites_are_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown suite 'nope'"):
         suites.get("nope")
+    unbuilt = suites.Suite(name="later", description="not measured by any script", built=False)
     with pytest.raises(SystemExit, match="not built"):
-        harness.run_suite(suites.get("mjx-train"), tmp_path)
+        harness.run_suite(unbuilt, tmp_path)
     assert not list(tmp_path.iterdir())
+    assert all(s.built and s.steps for s in suites.SUITES.values())
 
 
 def _run_quick(names: list[str], out) -> list[dict]:
@@ -169,20 +171,23 @@ def _run_quick(names: list[str], out) -> list[dict]:
 
 
 def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
-    records = _run_quick(["envs", "compile"], tmp_path)
+    records = _run_quick(["envs", "compile", "mjx-train"], tmp_path)
     by = {r["suite"]: r for r in records}
+    (train,) = by["mjx-train"]["rows"]  # `lyajax train` as a user runs it, small SAC
+    assert train["impl"] == "lyajax" and train["env_steps_per_s"] > 0 and train["compile_s"] > 0
     assert {(x["env"], x["batch"]) for x in by["envs"]["results"]} == {
         ("cartpole-cost", 1),
         ("cartpole-cost", 8),
     }
     assert by["compile"]["rows"][0]["compile_s"] > 0
     for p in tmp_path.glob("*.json"):  # named by suite, card and date
-        assert re.fullmatch(r"(envs|compile)_cpu_\d{4}-\d{2}-\d{2}\.json", p.name)
+        assert re.fullmatch(r"(envs|compile|mjx-train)_cpu_\d{4}-\d{2}-\d{2}\.json", p.name)
         rec = json.loads(p.read_text())
         rec["harness"]["quick"] = False  # as a full run: the report renders it
         p.write_text(json.dumps(rec))
     md = report.results_markdown(tmp_path)
     assert "| cartpole-cost |" in _section(md, "envs") and "| point-circle |" in md
+    assert "| lyajax | sac | cartpole-cost | 2 | 1000 |" in _section(md, "mjx-train")
 
 
 @pytest.mark.heavy
