@@ -13,7 +13,9 @@ device: on a GPU every step gets the whole card (or its share under ``--gpu-lock
 from __future__ import annotations
 
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -76,6 +78,18 @@ def step_command(step, path: Path, *, quick: bool, gpu_lock: str | None, python:
     return cmd
 
 
+def _run_step(cmd: list[str], timeout_s: int | None) -> int | str:
+    """Run one step in its own process group; at the limit the whole group is killed
+    (a step's own children, e.g. ``lyajax train`` processes, must not outlive it)."""
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return f"killed at its {timeout_s} s limit"
+
+
 def run_suite(
     suite: Suite,
     out_dir: Path,
@@ -98,12 +112,7 @@ def run_suite(
             continue
         print(f"[benchmarks] {suite.name}: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        try:
-            rc: int | str = subprocess.run(
-                cmd, timeout=None if quick else step.timeout_s
-            ).returncode
-        except subprocess.TimeoutExpired:
-            rc = f"killed at its {step.timeout_s} s limit"
+        rc = _run_step(cmd, None if quick else step.timeout_s)
         steps.append({"argv": cmd[1:], "rc": rc, "wall_s": time.perf_counter() - t0})
         _stamp(path, suite, env, steps, quick)
     print(f"[benchmarks] {suite.name}: wrote {path}", file=sys.stderr, flush=True)

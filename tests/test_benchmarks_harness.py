@@ -7,6 +7,8 @@ import re
 import shutil
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -195,3 +197,20 @@ def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
 def test_quick_run_of_the_heavier_suites(tmp_path, name):
     (rec,) = _run_quick([name], tmp_path)
     assert rec.get("rows") or rec.get("results")
+
+
+def test_a_step_at_its_limit_is_killed_with_its_children(tmp_path):
+    pid_file = tmp_path / "child.pid"
+    code = (
+        "import subprocess, sys; p = subprocess.Popen(['sleep', '60']); "
+        f"open({str(pid_file)!r}, 'w').write(str(p.pid)); p.wait()"
+    )
+    assert harness._run_step([sys.executable, "-c", code], 3) == "killed at its 3 s limit"
+    stat = Path(f"/proc/{int(pid_file.read_text())}/stat")
+    for _ in range(50):  # the grandchild went with the step (gone, or a zombie left unreaped)
+        if not stat.exists() or stat.read_text().split(") ")[-1].startswith("Z"):
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError("the step's child outlived it")
+    assert harness._run_step([sys.executable, "-c", "pass"], 30) == 0
