@@ -30,7 +30,7 @@ contacts only between the fingers and the table, plus rare robot self-contacts, 
 default drops too (``test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes``).
 Pressed onto the table, its grip follows CPU MuJoCo within 1.3 mm per re-synced step and
 7 mm in a 20-step free run (``test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table``).
-On one H100 (session 5, ``benchmarks/RESULTS.md``) it runs 4096 envs at 1.05x the raw
+On one H100 (December 2026, ``benchmarks/RESULTS.md``) it runs 4096 envs at 1.05x the raw
 ``mjx.step`` rate of its model (step program: 67 s of XLA compile). GPU memory: in the
 default, the separating-axis test of the robot base's mesh (2132 hull vertices) against
 the table box (MJX ``_sat_gaussmap``) holds one ``[batch x 1832 axes, 2132]`` float32
