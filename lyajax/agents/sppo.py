@@ -7,16 +7,16 @@ is maximised, the safety term is a cost) and ascended over ``lambda >= 0``.
 - A_c: GAE(gamma, lambda) advantage of the safety cost b with a safety value net V_c
   (64-64 tanh, like V; fitted with the same (clipped) value loss and weight ``vf_coef``).
   Same gamma and GAE lambda as the reward (the code stores a ``safety_gamma`` 0.5 that it
-  never uses, notes §1.7a). A_c is not normalised (the thesis writes plain r A_c).
+  never uses, notes §1.7(a)). A_c is not normalised (the thesis writes plain r A_c).
 - The safety term is the plain ``r A_c`` of eq. (4-16); the code takes the pessimistic
-  max of the unclipped and clipped ratio terms (notes §1.7a): ``clip_safety_surrogate``.
+  max of the unclipped and clipped ratio terms (notes §1.7(a)): ``clip_safety_surrogate``.
 - D(tau) is estimated by the batch mean of the safety lambda-returns (the discounted
   safety cost-to-go; the thesis defines D as the discounted safety cost of a trajectory
   and gives no estimator). ``d_bar = safety_threshold = 0`` (thesis §3-1 / code d_0 = 0).
 - Multiplier: projected ascent ``lambda <- max(0, lambda + lagrange_lr * L_lambda)``
   once per iteration after the SGD epochs, with ``L_lambda = mean(r A_c) + D - d_bar`` at
   the updated policy (thesis §4-3 refers to the updates of Algorithm 4). The code learns
-  log lambda by Adam (notes §1.7a): not implemented. ``lagrange_init = 1`` (code
+  log lambda by Adam (notes §1.7(a)): not implemented. ``lagrange_init = 1`` (code
   lambda_0); ``lagrange_lr = 0.05`` chosen as for LPPO (neither source gives it).
 """
 
