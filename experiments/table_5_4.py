@@ -24,7 +24,9 @@ Variants (the investigation: which factor moves the LAC-vs-SAC gap):
 - ``*-han2020``: the LAC paper's env (20 deg, g = 10, no force noise, terminal cost 100);
 - ``lac-alpha3-0.5``: a smaller decrease rate alpha3 (does the constraint bind?);
 - ``lac-lambda-free``: the multiplier not clipped to [0, 1] (upper clip 1e3);
-- ``sac-matched``: SAC with LAC's tanh networks and learning rates.
+- ``sac-matched``: SAC with LAC's tanh networks and learning rates;
+- ``*-detcollect``: training data collected with the policy's mean action after the
+  warm-up, as the thesis-era code did for both agents.
 
 Usage::
 
@@ -79,6 +81,14 @@ def variants() -> dict[str, tuple]:
         v[f"{algo}-han2020"] = (algo, "cartpole-cost-han2020", (), 300_000, "LAC paper env")
     v["lac-alpha3-0.5"] = ("lac", ENV, ("alpha3=0.5",), 300_000, "alpha3 = 0.5")
     v["lac-lambda-free"] = ("lac", ENV, ("lagrange_max=1000",), 300_000, "lambda clip [0, 1e3]")
+    for algo in ("lac", "sac"):
+        v[f"{algo}-detcollect"] = (
+            algo,
+            ENV,
+            ("deterministic_collection=true",),
+            300_000,
+            "collects with the policy mean (thesis-era code)",
+        )
     v["sac-matched"] = ("sac", ENV, MATCHED_SAC, 300_000, "SAC with LAC's tanh nets and lrs")
     return v
 

@@ -84,8 +84,10 @@ def placeholder_states(spec: LoopSpec, *sizes: int) -> tuple:
     )
 
 
-def act_envs(spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array):
-    """Stochastic ``agent.act`` for every training env (one key each).
+def act_envs(
+    spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array, deterministic: bool = False
+):
+    """``agent.act`` for every training env (one key each); stochastic unless ``deterministic``.
 
     Args:
         obs: ``[N, obs]`` observations.
@@ -94,7 +96,8 @@ def act_envs(spec: LoopSpec, key: jax.Array, agent_state: Any, obs: jax.Array):
         ``(actions [N, act], extras)`` with every extra ``[N, ...]``.
     """
     keys = jax.random.split(key, obs.shape[0])
-    return jax.vmap(spec.agent.act, in_axes=(0, None, 0))(keys, agent_state, obs)
+    act = lambda k, o: spec.agent.act(k, agent_state, o, deterministic)
+    return jax.vmap(act)(keys, obs)
 
 
 def step_envs(spec: LoopSpec, key: jax.Array, env_state: Any, actions: jax.Array, fresh=None):

@@ -85,6 +85,10 @@ class OffPolicyConfig:
         horizon: N of the N-step cost sums handed to the agent; 0 = none (LAC ``horizon``
             Lyapunov needs it equal to its own N).
         lr_decay: linear learning-rate decay to 0 over the budget (notes §1.0).
+        deterministic_collection: after the warm-up, collect with the policy's mean action
+            instead of a sample (the thesis-era LAC code collected with
+            ``choose_action(s, True)`` for LAC and for its SAC baseline, notes §3; off by
+            default: the algorithms as published explore with the stochastic policy).
         reset_mode: auto-reset as in ``OnPolicyConfig.reset_mode``: ``"per_step"`` (a new
             ``env.reset`` at every step), ``"per_iteration"`` (one reset state per env per
             iteration of k steps) or ``"auto"`` (per_iteration for envs with
@@ -105,6 +109,7 @@ class OffPolicyConfig:
     edge_min_size: int = 256
     horizon: int = 0
     lr_decay: bool = True
+    deterministic_collection: bool = False
     reset_mode: str = "auto"
 
     def __post_init__(self):
@@ -234,7 +239,8 @@ def _collect_step(spec: LoopSpec, fresh, carry: OffPolicyCarry, key):
     """
     cfg = spec.config
     k_act, k_rand, k_env = jax.random.split(key, 3)
-    acts, _ = loop_parts.act_envs(spec, k_act, carry.agent, carry.env.obs)
+    det = cfg.deterministic_collection
+    acts, _ = loop_parts.act_envs(spec, k_act, carry.agent, carry.env.obs, deterministic=det)
     rand = jax.random.uniform(k_rand, acts.shape, jnp.float32, -1.0, 1.0)
     acts = jnp.where(carry.env_steps < cfg.warmup_steps, rand, acts)
     env_state, tr, stepped = loop_parts.step_envs(spec, k_env, carry.env, acts, fresh)

@@ -239,3 +239,17 @@ def test_bad_agent_config_rejected():
         sac.Config(objective="profit")
     with pytest.raises(ValueError, match="OffPolicyConfig"):
         make_train(ConstCostEnv(), (), lac.make(2, 1, TINY_LAC), dict(num_envs=1))
+
+
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_deterministic_collection_stores_the_policy_mean(deterministic):
+    """The first iteration (before any gradient step) is collected by the initial actor."""
+    cfg = replace(SMALL, warmup_steps=0, deterministic_collection=deterministic)
+    agent = lac.make(2, 1, TINY_LAC)
+    tr = make_train(ConstCostEnv(), (), agent, cfg)
+    carry = jax.jit(tr.init)(jax.random.key(0))
+    after, _ = jax.jit(lambda c: tr.run(c, 1))(carry)
+    first = after.buffer.data.action[: cfg.steps_per_iter // cfg.num_envs]  # [10, 2, 1]
+    mean, _ = agent.act(jax.random.key(1), carry.agent, jnp.zeros(2), True)
+    same = np.allclose(np.asarray(first), np.asarray(mean), atol=1e-6)
+    assert same == deterministic
