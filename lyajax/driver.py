@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from lyajax import runs, stopping
+from lyajax import checkpoints, runs, stopping
 from lyajax.fingerprint import check_fingerprint
 from lyajax.train import divergence
 
@@ -125,15 +125,15 @@ def restore(run_dir: Path, template: Any, fingerprint: dict | None) -> tuple[Any
     which reproduces the same numbers).
 
     Raises:
-        runs.CheckpointError: unreadable, corrupt, or of another run (message names it).
+        checkpoints.CheckpointError: unreadable, corrupt, or of another run (message names it).
     """
     path = run_dir / runs.CHECKPOINT
     if not path.is_file():
         return None
-    meta = runs.read_checkpoint_meta(path)
+    meta = checkpoints.read_checkpoint_meta(path)
     if fingerprint is not None:
         check_fingerprint(meta.get("fingerprint"), fingerprint, f"checkpoint {path}")
-    carry, meta = runs.load_checkpoint(path, template)
+    carry, meta = checkpoints.load_checkpoint(path, template)
     return carry, int(meta["evals_done"])
 
 
@@ -178,7 +178,7 @@ def train_run(
 
     Raises:
         DivergedError: a metric became NaN/inf; rows up to that chunk are kept.
-        runs.CheckpointError: ``resume`` with a corrupt or mismatched checkpoint.
+        checkpoints.CheckpointError: ``resume`` with a corrupt or mismatched checkpoint.
         stopping.Stopped: a stop signal; the checkpoint is written first.
     """
     run_dir = Path(run_dir)
@@ -226,7 +226,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         log.load(restored[1])  # before compiling: a missing or short metrics.csv fails now
     if restored is not None and restored[1] == n_evals:  # finished: nothing to compile
         print(f"{run_dir}: already finished; nothing to train", file=sys.stderr)
-        runs.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
+        checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
         return {"compile_s": 0.0, "run_s": 0.0, "evals_done": n_evals, "finished": True,
                 "stopped_by": None}  # fmt: skip
     keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
@@ -255,7 +255,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         bar.close()
     finished = loop.done == n_evals
     if finished:
-        runs.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
+        checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
     return {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
             "evals_done": loop.done, "finished": finished, "stopped_by": stopped_by}  # fmt: skip
 
@@ -335,7 +335,7 @@ class _Loop:
             t0 = self.budget.clock()
             meta = {"evals_done": done, "fingerprint": self.fingerprint}
             with self.guard.critical():
-                runs.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, meta)
+                checkpoints.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, meta)
                 self.saved, self.last_save = done, time.perf_counter()
             self.budget.record_save(self.budget.clock() - t0)
 

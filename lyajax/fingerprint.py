@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from lyajax.runs import CheckpointError
+from lyajax.checkpoints import CheckpointError
 
 _MISSING = "<missing>"
 

@@ -5,7 +5,8 @@ A run directory written by ``lyajax train`` holds:
 - ``config.json``   algorithm, env, seeds, every config field, versions (written first);
 - ``metrics.csv``   one row per seed x evaluation: ``seed``, ``env_steps``, then metric names;
 - ``checkpoint.npz`` the whole vmapped trainer carry after the last saved chunk;
-- ``params.npz``    final agent parameters, one array per pytree path;
+- ``params.npz``    final agent parameters, one array per pytree path (both written and read
+  by :mod:`lyajax.checkpoints`);
 - ``curves.png``    learning curves (see :mod:`lyajax.plotting`).
 
 Every file is written atomically (a temporary file in the same directory, then
@@ -22,7 +23,6 @@ import json
 import math
 import os
 import platform
-import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,15 +36,10 @@ CHECKPOINT = "checkpoint.npz"
 PARAMS = "params.npz"
 CURVES = "curves.png"
 RUN_FILES = (CONFIG, METRICS, CHECKPOINT, PARAMS, CURVES)
-_META = "__meta__"
 MAX_SEED = 2**32 - 1
 MAX_NUM_SEEDS = 100_000
 #: Keys ``config.json`` must hold for ``--resume``.
 CONFIG_KEYS = ("algo", "env", "sets", "steps", "seeds", "chunk_evals", "config", "fingerprint")
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file is missing, unreadable or does not match the run."""
 
 
 class RunDirError(ValueError):
@@ -371,112 +366,3 @@ def first_nan(metrics: dict[str, np.ndarray], seeds: Sequence[int], env_steps: S
                 if isinstance(v, float | np.floating) and not math.isfinite(float(v)):
                     return name, seed, int(steps)
     return None
-
-
-# ----------------------------------------------------------------------------- checkpoints
-
-
-def _is_key(x: Any) -> bool:
-    return jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
-
-
-def _leaf_sig(x: Any) -> str:
-    return f"{x.dtype}{list(x.shape)}"
-
-
-def save_checkpoint(path: str | Path, carry: Any, meta: dict) -> None:
-    """Atomically save a pytree carry (PRNG keys as raw key data) plus JSON ``meta``.
-
-    The tree structure and each leaf's dtype/shape are stored so that
-    :func:`load_checkpoint` can refuse a checkpoint of a different program.
-    """
-    leaves, treedef = jax.tree.flatten(carry)
-    arrays = {}
-    for k, x in enumerate(leaves):
-        arrays[f"leaf_{k}"] = np.asarray(jax.random.key_data(x) if _is_key(x) else x)
-    full_meta = dict(meta)
-    full_meta["treedef"] = str(treedef)
-    full_meta["leaves"] = [_leaf_sig(x) for x in leaves]
-    full_meta["key_impls"] = {
-        k: str(jax.random.key_impl(x)) for k, x in enumerate(leaves) if _is_key(x)
-    }
-    arrays[_META] = np.frombuffer(json.dumps(full_meta).encode(), dtype=np.uint8)
-    atomic_write(path, lambda f: np.savez(f, **arrays))
-
-
-def read_checkpoint_meta(path: str | Path) -> dict:
-    """The JSON metadata of a checkpoint alone (no arrays read): cheap, before compiling.
-
-    Raises:
-        CheckpointError: unreadable or not a checkpoint (the message names the file).
-    """
-    try:
-        with np.load(path, allow_pickle=False) as z:  # lazy: reads the metadata member only
-            meta = json.loads(bytes(z[_META]).decode())
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
-        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({e})") from None
-    if not isinstance(meta, dict) or not isinstance(meta.get("evals_done"), int):
-        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable (bad metadata)")
-    return meta
-
-
-def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
-    """Load a carry saved by :func:`save_checkpoint`, checked against ``template``.
-
-    Every member's CRC is verified first, then the tree structure and each leaf's
-    dtype/shape (all before anything is compiled: ``template`` is only traced).
-
-    Args:
-        path: the checkpoint file.
-        template: a pytree with the expected structure (e.g. ``jax.eval_shape`` of init).
-
-    Returns:
-        ``(carry, meta)``: the carry as device arrays (keys re-wrapped), and the metadata.
-
-    Raises:
-        CheckpointError: missing, unreadable/corrupt, or of a different structure; the
-            message names the file.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} not found; the run cannot be resumed")
-    try:
-        with zipfile.ZipFile(path) as zf:
-            bad = zf.testzip()
-        if bad is not None:
-            raise ValueError(f"member {bad} fails its CRC check")
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(bytes(z[_META]).decode())
-            arrays = [z[f"leaf_{k}"] for k in range(len(meta["leaves"]))]
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
-        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({e})") from None
-    leaves, treedef = jax.tree.flatten(template)
-    expected = [_leaf_sig(x) for x in leaves]
-    if meta.get("treedef") != str(treedef) or meta.get("leaves") != expected:
-        raise CheckpointError(
-            f"checkpoint {path} does not match this run's trainer state "
-            "(different algorithm, config, seeds or lyajax version)"
-        )
-    if [_leaf_sig(a) for a in arrays] != _stored_sigs(leaves):
-        raise CheckpointError(f"checkpoint {path}: stored arrays do not match its own metadata")
-    out = []
-    for k, (t, a) in enumerate(zip(leaves, arrays)):
-        if _is_key(t):
-            out.append(jax.random.wrap_key_data(a, impl=meta["key_impls"][str(k)]))
-        else:
-            out.append(jax.numpy.asarray(a, dtype=t.dtype))
-    return jax.tree.unflatten(treedef, out), meta
-
-
-def _stored_sigs(leaves: list) -> list[str]:
-    """What the arrays of a checkpoint of ``leaves`` look like on disk (keys as raw data)."""
-    return [_leaf_sig(jax.eval_shape(jax.random.key_data, x) if _is_key(x) else x) for x in leaves]
-
-
-def save_params(path: str | Path, tree: Any) -> None:
-    """Atomically save a params pytree as ``.npz``, one array per ``jax.tree_util.keystr`` path."""
-    arrays = {}
-    for p, x in jax.tree_util.tree_flatten_with_path(tree)[0]:
-        name = jax.tree_util.keystr(p) or "value"
-        arrays[name] = np.asarray(jax.random.key_data(x) if _is_key(x) else x)
-    atomic_write(path, lambda f: np.savez(f, **arrays))

@@ -22,7 +22,7 @@ import pytest
 
 import envs_jax
 from envs_jax import registry
-from lyajax import algos, cli, overrides, runs
+from lyajax import algos, checkpoints, cli, overrides, runs
 from lyajax.train.config import check_range
 from lyajax.types import Trainer
 
@@ -169,7 +169,7 @@ def test_resume_rewinds_rows_after_checkpoint(fake, tmp_path, capsys):
 def test_max_chunks_always_checkpoints(fake, tmp_path, capsys):
     rc, part = train(tmp_path, "--max-chunks", "2", "--checkpoint-secs", "1e9")
     assert rc == 0 and (part / runs.CHECKPOINT).exists() and not (part / runs.PARAMS).exists()
-    assert runs.read_checkpoint_meta(part / runs.CHECKPOINT)["evals_done"] == 2
+    assert checkpoints.read_checkpoint_meta(part / runs.CHECKPOINT)["evals_done"] == 2
     assert (
         f"stopped early by --max-chunks; checkpoint written; resume with: lyajax train "
         f"--resume {part}" in capsys.readouterr().out

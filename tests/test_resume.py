@@ -15,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from lyajax import cli, driver, runs, stopping
+from lyajax import checkpoints, cli, driver, runs, stopping
 from tests.test_cli import fake, train  # noqa: F401  (fake is a fixture)
 
 RESUME = ["train", "--no-progress", "--resume"]
@@ -108,7 +108,7 @@ def test_corrupt_checkpoint_is_refused_before_compiling(stopped, no_compile, cap
         data = data[: len(data) // 2]
     path.write_bytes(bytes(data))
     if where == "meta":
-        runs.save_checkpoint(path, {"x": np.zeros(3)}, {"evals_done": "two"})
+        checkpoints.save_checkpoint(path, {"x": np.zeros(3)}, {"evals_done": "two"})
     assert cli.main(RESUME + [str(stopped)]) == 2
     err = capsys.readouterr().err
     assert f"checkpoint {path}" in err and "corrupt" in err, err
@@ -116,8 +116,10 @@ def test_corrupt_checkpoint_is_refused_before_compiling(stopped, no_compile, cap
 
 def test_foreign_tree_is_refused_before_compiling(stopped, no_compile, capsys):
     path = stopped / runs.CHECKPOINT
-    fingerprint = runs.read_checkpoint_meta(path)["fingerprint"]
-    runs.save_checkpoint(path, {"x": np.zeros(3)}, {"evals_done": 2, "fingerprint": fingerprint})
+    fingerprint = checkpoints.read_checkpoint_meta(path)["fingerprint"]
+    checkpoints.save_checkpoint(
+        path, {"x": np.zeros(3)}, {"evals_done": 2, "fingerprint": fingerprint}
+    )
     assert cli.main(RESUME + [str(stopped)]) == 2
     assert "does not match this run's trainer state" in capsys.readouterr().err
 
@@ -149,7 +151,7 @@ def test_signal_stops_with_a_checkpoint(fake, tmp_path, capsys, monkeypatch):  #
     err = capsys.readouterr().err
     assert f"stopped by SIGTERM at env step 300; checkpoint at env step 300; resume with: " \
         f"lyajax train --resume {out}" in err  # fmt: skip
-    assert runs.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 3
+    assert checkpoints.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 3
     monkeypatch.setattr(driver._Loop, "step", real_step)
     assert cli.main(RESUME + [str(out)]) == 0
     a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
@@ -159,16 +161,16 @@ def test_signal_stops_with_a_checkpoint(fake, tmp_path, capsys, monkeypatch):  #
 
 def test_signal_during_checkpoint_write_waits_for_it(fake, tmp_path, monkeypatch):  # noqa: F811
     """A signal arriving while the checkpoint is written: the file completes first."""
-    real_save = runs.save_checkpoint
+    real_save = checkpoints.save_checkpoint
 
     def save(path, carry, meta):
         os.kill(os.getpid(), signal.SIGUSR1)  # lands inside the critical section
         real_save(path, carry, meta)
 
-    monkeypatch.setattr(runs, "save_checkpoint", save)
+    monkeypatch.setattr(checkpoints, "save_checkpoint", save)
     rc, out = train(tmp_path, "--checkpoint-secs", "0")
     assert rc == 138
-    assert runs.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 1
+    assert checkpoints.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 1
     assert not list(out.glob(".*tmp*"))
 
 
@@ -185,7 +187,7 @@ def test_time_limit_stops_before_the_budget(fake, tmp_path, capsys, monkeypatch)
     calls[0] = 0
     rc, out = train(tmp_path, "--time-limit", "100", name="short")
     assert rc == 0 and not (out / runs.PARAMS).exists()
-    done = runs.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"]
+    done = checkpoints.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"]
     assert 1 <= done < 6
     assert "stopped early by --time-limit; checkpoint written" in capsys.readouterr().out
 

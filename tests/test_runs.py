@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lyajax import runs
+from lyajax import checkpoints, runs
 
 
 def test_parse_seeds():
@@ -85,9 +85,9 @@ def _carry():
 def test_checkpoint_roundtrip(tmp_path):
     carry = _carry()
     path = tmp_path / runs.CHECKPOINT
-    runs.save_checkpoint(path, carry, {"evals_done": 4})
+    checkpoints.save_checkpoint(path, carry, {"evals_done": 4})
     template = jax.eval_shape(lambda: carry)
-    back, meta = runs.load_checkpoint(path, template)
+    back, meta = checkpoints.load_checkpoint(path, template)
     assert meta["evals_done"] == 4
     assert jax.tree.structure(back) == jax.tree.structure(carry)
     np.testing.assert_array_equal(
@@ -106,22 +106,22 @@ def test_checkpoint_errors(tmp_path):
     carry = _carry()
     template = jax.eval_shape(lambda: carry)
     path = tmp_path / runs.CHECKPOINT
-    with pytest.raises(runs.CheckpointError, match=f"checkpoint {path} not found"):
-        runs.load_checkpoint(path, template)
-    runs.save_checkpoint(path, carry, {"evals_done": 1})
+    with pytest.raises(checkpoints.CheckpointError, match=f"checkpoint {path} not found"):
+        checkpoints.load_checkpoint(path, template)
+    checkpoints.save_checkpoint(path, carry, {"evals_done": 1})
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])  # truncated (a crash mid-copy, a full disk)
-    with pytest.raises(runs.CheckpointError, match=f"checkpoint {path} is corrupt"):
-        runs.load_checkpoint(path, template)
-    runs.save_checkpoint(path, carry, {"evals_done": 1})
+    with pytest.raises(checkpoints.CheckpointError, match=f"checkpoint {path} is corrupt"):
+        checkpoints.load_checkpoint(path, template)
+    checkpoints.save_checkpoint(path, carry, {"evals_done": 1})
     other = jax.eval_shape(lambda: {**carry, "w": jnp.zeros((2, 4))})
-    with pytest.raises(runs.CheckpointError, match="does not match"):
-        runs.load_checkpoint(path, other)
+    with pytest.raises(checkpoints.CheckpointError, match="does not match"):
+        checkpoints.load_checkpoint(path, other)
 
 
 def test_save_params(tmp_path):
     tree = {"actor": [{"w": jnp.ones((2, 3)), "b": jnp.zeros(3)}], "log_alpha": jnp.float32(0.5)}
-    runs.save_params(tmp_path / runs.PARAMS, tree)
+    checkpoints.save_params(tmp_path / runs.PARAMS, tree)
     with np.load(tmp_path / runs.PARAMS) as z:
         assert sorted(z.files) == ["['actor'][0]['b']", "['actor'][0]['w']", "['log_alpha']"]
         np.testing.assert_array_equal(z["['actor'][0]['w']"], np.ones((2, 3)))
@@ -167,7 +167,7 @@ def test_crash_during_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypa
     """A write that dies half way (kill, full disk) leaves the old file and no temp file."""
     carry = _carry()
     path = tmp_path / runs.CHECKPOINT
-    runs.save_checkpoint(path, carry, {"evals_done": 1})
+    checkpoints.save_checkpoint(path, carry, {"evals_done": 1})
     before = path.read_bytes()
 
     def half_then_die(f, **arrays):
@@ -176,8 +176,8 @@ def test_crash_during_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypa
 
     monkeypatch.setattr(np, "savez", half_then_die)
     with pytest.raises(OSError, match="No space"):
-        runs.save_checkpoint(path, {**carry, "w": carry["w"] + 1}, {"evals_done": 2})
+        checkpoints.save_checkpoint(path, {**carry, "w": carry["w"] + 1}, {"evals_done": 2})
     assert path.read_bytes() == before
     assert not list(tmp_path.glob(".*tmp*"))
-    back, meta = runs.load_checkpoint(path, jax.eval_shape(lambda: carry))
+    back, meta = checkpoints.load_checkpoint(path, jax.eval_shape(lambda: carry))
     assert meta["evals_done"] == 1

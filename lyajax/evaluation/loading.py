@@ -10,7 +10,6 @@ written or deleted.
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -19,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lyajax import runs
+from lyajax import checkpoints, runs
 
 REQUIRED = ("algo", "env", "sets", "steps", "seeds")
 
@@ -124,51 +123,13 @@ def load_run(
     keys = jax.vmap(jax.random.key)(jnp.arange(len(record["seeds"]), dtype=jnp.uint32))
     template = jax.eval_shape(jax.vmap(built.trainer.init), keys)
     if checkpoint:
-        carry, meta = runs.load_checkpoint(run_dir / runs.CHECKPOINT, template)
+        carry, meta = checkpoints.load_checkpoint(run_dir / runs.CHECKPOINT, template)
         states = driver._agent_state(carry)
         source = (
             f"{runs.CHECKPOINT} (env step {int(meta['evals_done']) * built.trainer.steps_per_eval})"
         )
     else:
-        states = read_params(run_dir / runs.PARAMS, driver._agent_state(template))
+        states = checkpoints.read_params(run_dir / runs.PARAMS, driver._agent_state(template))
         source = runs.PARAMS
     states = jax.tree.map(lambda x: x[np.asarray(index)], states)
     return LoadedRun(record, agent, states, chosen, source, env, params, name)
-
-
-def read_params(path: Path, template: Any) -> Any:
-    """A params pytree written by :func:`lyajax.runs.save_params`, checked against ``template``.
-
-    Raises:
-        runs.RunDirError: file missing (the run has not finished), unreadable, or with
-            missing or differently shaped arrays (the message names the first one).
-    """
-    if not path.is_file():
-        raise runs.RunDirError(
-            f"{path} not found: the run has not finished; evaluate its latest checkpoint "
-            "with --checkpoint"
-        )
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise runs.RunDirError(f"{path} is corrupt or unreadable ({e})") from None
-    leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
-    out = []
-    for p, t in leaves:
-        name = jax.tree_util.keystr(p) or "value"
-        a = arrays.get(name)
-        is_key = jax.dtypes.issubdtype(t.dtype, jax.dtypes.prng_key)
-        ok = a is not None and (
-            a.shape[: len(t.shape)] == t.shape
-            if is_key
-            else (a.shape, a.dtype) == (t.shape, t.dtype)
-        )
-        if not ok:
-            got = "missing" if a is None else f"{a.dtype}{list(a.shape)}"
-            raise runs.RunDirError(
-                f"{path}: array {name} is {got}, expected {t.dtype}{list(t.shape)} "
-                "(written by another algorithm, config or lyajax version?)"
-            )
-        out.append(jax.random.wrap_key_data(a) if is_key else jnp.asarray(a))
-    return jax.tree_util.tree_unflatten(treedef, out)
