@@ -87,6 +87,32 @@ def _update(rec: EpisodeRecord, nxt, alive: jax.Array, t: jax.Array) -> EpisodeR
     )
 
 
+def episode_start(env: Any, params: Any, key: jax.Array):
+    """``(start state, sinusoid phase ~ U(0, pi), key of the steps)`` of an episode's key."""
+    k_reset, k_phase, k_run = jax.random.split(key, 3)
+    phase = jax.random.uniform(k_phase, (), minval=0.0, maxval=jnp.pi)
+    return env.reset(k_reset, params), phase, k_run
+
+
+def perturbed_step(
+    env: Any,
+    params: Any,
+    act: Callable,
+    agent_state: Any,
+    disturbance: Disturbance,
+    phase: jax.Array,
+    state: Any,
+    key: jax.Array,
+    deterministic: bool = True,
+):
+    """One env step of the policy with this step's disturbance in ``params.disturbance``."""
+    k_act, k_step = jax.random.split(key)
+    action, _ = act(k_act, agent_state, state.obs, deterministic)
+    direction = env.disturbance_direction(state, action)
+    d = disturbance_at(disturbance, state.t, direction, phase, params.disturbance)
+    return env.step(k_step, state, action, params._replace(disturbance=d))
+
+
 def run_episode(
     env: Any,
     params: Any,
@@ -110,19 +136,14 @@ def run_episode(
         max_steps: static scan length (the env's horizon).
         deterministic: evaluate the policy's mode (True) or sample from it.
     """
-    k_reset, k_phase, k_run = jax.random.split(key, 3)
-    state = env.reset(k_reset, params)
-    phase = jax.random.uniform(k_phase, (), minval=0.0, maxval=jnp.pi)
-    like = params.disturbance
+    state, phase, k_run = episode_start(env, params, key)
 
     def body(carry, xs):
         st, alive, rec = carry
         k, t = xs
-        k_act, k_step = jax.random.split(k)
-        action, _ = act(k_act, agent_state, st.obs, deterministic)
-        direction = env.disturbance_direction(st, action)
-        d = disturbance_at(disturbance, st.t, direction, phase, like)
-        nxt = env.step(k_step, st, action, params._replace(disturbance=d))
+        nxt = perturbed_step(
+            env, params, act, agent_state, disturbance, phase, st, k, deterministic
+        )
         rec = _update(rec, nxt, alive, t)
         st = jax.tree.map(lambda a, b: jnp.where(alive, b, a), st, nxt)
         return (st, alive & ~(nxt.terminated | nxt.truncated), rec), None

@@ -21,7 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lyajax.evaluation.protocols import Condition, disturbance_at, stack_conditions
+from lyajax.evaluation.episodes import episode_start, perturbed_step
+from lyajax.evaluation.protocols import Condition, stack_conditions
 
 
 def _qpos(sim: Any) -> jax.Array:
@@ -43,17 +44,21 @@ def observations(loaded: Any, condition: Condition, key: jax.Array, deterministi
     state_0 = jax.tree.map(lambda x: x[0], loaded.states)
 
     def episode(key):
-        k_reset, k_phase, k_run = jax.random.split(key, 3)
-        st = env.reset(k_reset, params)
-        phase = jax.random.uniform(k_phase, (), minval=0.0, maxval=jnp.pi)
+        st, phase, k_run = episode_start(env, params, key)
 
         def body(carry, k):
             st, alive = carry
-            k_act, k_step = jax.random.split(k)
-            a, _ = loaded.agent.act(k_act, state_0, st.obs, deterministic)
-            direction = env.disturbance_direction(st, a)
-            d = disturbance_at(condition.disturbance, st.t, direction, phase, params.disturbance)
-            nxt = env.step(k_step, st, a, params._replace(disturbance=d))
+            nxt = perturbed_step(
+                env,
+                params,
+                loaded.agent.act,
+                state_0,
+                condition.disturbance,
+                phase,
+                st,
+                k,
+                deterministic,
+            )
             new = jax.tree.map(lambda x, y: jnp.where(alive, y, x), st, nxt)
             ended = nxt.terminated | nxt.truncated
             return (new, alive & ~ended), (new.obs, _qpos(new.sim), alive)
