@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from lyajax import checkpoints, runs, stopping
+from lyajax import checkpoints, loggers, runs, stopping
 from lyajax.fingerprint import check_fingerprint
 from lyajax.train import divergence
 
@@ -151,6 +151,7 @@ def train_run(
     desc: str = "",
     devices: Any = None,
     fingerprint: dict | None = None,
+    logger: Sequence[str] = ("csv",),
 ) -> dict:
     """Drive ``trainer`` over ``seeds`` chunk by chunk, writing into ``run_dir``.
 
@@ -171,6 +172,8 @@ def train_run(
         devices: ``None``/1 (one device), an int or ``"all"``: seeds sharded over devices.
         fingerprint: what shapes the run (stored in the checkpoint; on resume the stored
             one must equal it, checked before compiling).
+        logger: :func:`lyajax.loggers.parse` names; ``tensorboard`` / ``wandb`` get every
+            ``metrics.csv`` row too (:mod:`lyajax.loggers`).
 
     Returns:
         Summary: ``compile_s``, ``run_s``, ``evals_done``, ``finished``, ``stopped_by``
@@ -188,7 +191,9 @@ def train_run(
     if max_chunks is not None and max_chunks < 1:
         raise ValueError(f"--max-chunks = {max_chunks} must be >= 1 (or left out: run to the end)")
     runs.remove_stale_temps(run_dir)
-    opts = _Options(chunk_evals, resume, checkpoint_secs, max_chunks, progress, desc, devices)
+    opts = _Options(
+        chunk_evals, resume, checkpoint_secs, max_chunks, progress, desc, devices, tuple(logger)
+    )
     with stopping.StopGuard() as guard:
         try:
             budget = stopping.Budget(deadline)
@@ -211,6 +216,7 @@ class _Options(NamedTuple):
     progress: bool
     desc: str
     devices: Any
+    logger: tuple = ("csv",)
 
 
 def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) -> dict:
@@ -229,6 +235,8 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
         return {"compile_s": 0.0, "run_s": 0.0, "evals_done": n_evals, "finished": True,
                 "stopped_by": None}  # fmt: skip
+    last = log.rows[-1][1] if log.rows else None  # env_steps of the last row kept
+    sink = loggers.open_loggers(opts.logger, run_dir, resume=opts.resume, last_step=last)
     keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
     print(f"compiled {desc} ({chunk_evals} eval(s) per call) in {compile_s:.1f} s", file=sys.stderr)
     if restored is not None:
@@ -237,6 +245,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         carry, done = init(keys), 0
     loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
     loop.guard, loop.budget, loop.fingerprint = guard, budget, fingerprint
+    loop.sink = sink
     bar = _progress(n_evals * spe, len(seeds), done * spe, opts.progress, desc)
     t0 = time.perf_counter()
     try:
@@ -253,6 +262,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         raise
     finally:
         bar.close()
+        sink.close()
     finished = loop.done == n_evals
     if finished:
         checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
@@ -292,6 +302,7 @@ class _Loop:
         self.guard = stopping.StopGuard()  # train_run sets the active guard and budget
         self.budget = stopping.Budget(None)
         self.fingerprint: dict | None = None
+        self.sink = loggers.Loggers()  # extra loggers beside metrics.csv
 
     @property
     def done(self) -> int:
@@ -306,6 +317,7 @@ class _Loop:
             steps = [int(x) for x in m.pop("env_steps")[0]]
         self.log.append(m, steps)
         self.log.flush()
+        self.sink.log_chunk(self.log, m, steps)
         bad = runs.first_nan(m, self.seeds, steps)
         if bad is not None:
             where = (
