@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from lyajax import runs
+from lyajax import loggers, runs
 from lyajax.driver import COMPILE_CACHE_ENV, DivergedError, enable_compile_cache, train_run
 from lyajax.fingerprint import check_fingerprint
 from lyajax.overrides import INT32_MAX, parse_sets
@@ -230,6 +230,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         desc=desc,
         devices=devices if devices > 1 else None,
         fingerprint=record["fingerprint"],
+        logger=args.logger,
     )
     if summary["finished"]:
         plotting.plot_run(run_dir)
@@ -401,6 +402,14 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="shard the seeds over N devices or 'all' (default: one device); uneven seed "
         "counts are padded explicitly and the padding is dropped from the results",
+    )
+    t.add_argument(
+        "--logger",
+        type=loggers.parse,
+        default="csv",
+        metavar="csv|tensorboard|wandb",
+        help="also log every metrics.csv row to TensorBoard (RUN_DIR/tensorboard) or W&B; "
+        "comma-separated; metrics.csv is always written (default csv)",
     )
     t.set_defaults(fn=cmd_train)
 
