@@ -21,6 +21,8 @@ class Wrapper:
         self.env = env
 
     def __getattr__(self, name: str) -> Any:
+        if name == "env":  # not set yet (pickle and copy build the object bare): no recursion
+            raise AttributeError(name)
         return getattr(self.env, name)
 
     @property

@@ -72,65 +72,12 @@ def observations(loaded: Any, condition: Condition, key: jax.Array, deterministi
     return np.asarray(obs), np.asarray(qpos), int(length)
 
 
-def _draw_cartpole(ax, obs: np.ndarray, t: int) -> None:
-    import matplotlib.patches as mpatches
-
-    x, theta = obs[t, 0], obs[t, 2]
-    ax.set_xlim(x - 3.0, x + 3.0)
-    ax.set_ylim(-0.6, 1.6)
-    ax.axhline(0.0, color="0.6", lw=1)
-    ax.add_patch(mpatches.Rectangle((x - 0.25, -0.1), 0.5, 0.2, color="tab:blue"))
-    ax.plot([x, x + np.sin(theta)], [0.0, np.cos(theta)], color="tab:brown", lw=4)
-    ax.set_title(f"t = {t}   x = {x:.2f} m   theta = {np.degrees(theta):.1f} deg")
-
-
-def _draw_point_circle(ax, obs: np.ndarray, t: int) -> None:
-    import matplotlib.patches as mpatches
-
-    ax.plot(obs[: t + 1, 0], obs[: t + 1, 1], color="tab:blue")
-    ax.plot(obs[t, 0], obs[t, 1], "o", color="tab:red")
-    ax.add_patch(mpatches.Circle((0, 0), 15.0, fill=False, ls="--"))  # the target circle
-    ax.set_xlim(-20, 20)
-    ax.set_ylim(-20, 20)
-    ax.set_aspect("equal")
-    ax.set_title(f"t = {t}")
-
-
-def _draw_series(ax, obs: np.ndarray, t: int) -> None:
-    ax.plot(np.arange(t + 1), obs[: t + 1])
-    ax.set_xlim(0, len(obs) - 1)
-    lo, hi = float(obs.min()), float(obs.max())
-    ax.set_ylim(lo - 0.05 * (hi - lo + 1e-6), hi + 0.05 * (hi - lo + 1e-6))
-    ax.set_xlabel("step")
-    ax.set_title(f"observation components, t = {t}")
-
-
-def drawer(env_name: str):
-    """The frame-drawing function of an env (see the module docstring)."""
-    if env_name.startswith("cartpole"):
-        return _draw_cartpole
-    if env_name.startswith("point-circle"):
-        return _draw_point_circle
-    return _draw_series
-
-
 def drawn_frames(env_name: str, obs: np.ndarray, length: int) -> list[np.ndarray]:
-    """Frames 0..length drawn with matplotlib (see :func:`drawer`)."""
-    import matplotlib
+    """Frames 0..length drawn with matplotlib (:mod:`envs_jax.classic.render`, which the
+    gymnasium adapter's ``render_mode="rgb_array"`` draws with too)."""
+    from envs_jax.classic.render import drawn_frames as draw
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    draw = drawer(env_name)
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    frames = []
-    for t in range(length + 1):
-        ax.clear()
-        draw(ax, obs, t)
-        fig.canvas.draw()
-        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-    plt.close(fig)
-    return frames
+    return draw(env_name, obs, length)
 
 
 def check_path(path: str | Path) -> Path:
