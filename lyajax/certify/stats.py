@@ -1,0 +1,136 @@
+"""Host-side statistics of the decrease condition on sampled transitions (numpy).
+
+For one seed's transitions (already restricted to the steps taken before each episode's
+end), with ``dL = L(s') - L(s)``, the signal ``c`` (task cost for MSS, safety cost for UUB)
+and the trained ``alpha3``:
+
+- the set checked: every transition (MSS, Theorem 1) or the edge set Delta = {c > eta}
+  (UUB, Theorem 3; the edge buffer of the off-policy loop uses eta = 0);
+- violation rate: share of transitions with ``dL + alpha3 c > 0`` (the per-state condition
+  A-2) and the residual's distribution;
+- the sample form of A-4 / A-9: ``mean(dL) + alpha3 mean(c) <= 0``;
+- alpha3 margins, the largest alpha3 >= ... for which the condition holds on the samples:
+  in expectation ``-mean(dL) / mean(c)``; per state ``min_{c > 0} (-dL / c)``, undefined
+  (None) when a transition with ``c = 0`` already has ``dL > 0``; a negative margin means
+  that not even alpha3 = 0 holds;
+- alpha1 = min L/c and alpha2 = max L/c over transitions with ``c > c_min`` (eq. A-3 /
+  A-8 on the samples);
+- MSS only: the bound A-7 ``J_c <= alpha2 (1 - gamma) / (alpha1 gamma (1 + alpha3 - gamma))
+  E c(s0)`` with c(s0) the cost of each episode's first transition, beside the measured
+  discounted cost ``sum_t gamma^t c_t``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+QUANTILES = (0.0, 0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99, 1.0)
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def margins(d_l: np.ndarray, c: np.ndarray) -> dict:
+    """``alpha3`` margins in expectation and per state (module docstring)."""
+    mean_c, mean_dl = float(np.mean(c)), float(np.mean(d_l))
+    if mean_c > 0:
+        expectation = -mean_dl / mean_c
+    else:
+        expectation = np.inf if mean_dl <= 0 else None
+    zero = c <= 0
+    if np.any(d_l[zero] > 0):
+        pointwise = None
+    elif np.any(~zero):
+        pointwise = float(np.min(-d_l[~zero] / c[~zero]))
+    else:
+        pointwise = np.inf
+    return {
+        "alpha3_margin_expectation": None if expectation is None else _f(expectation),
+        "alpha3_margin_pointwise": None if pointwise is None else _f(pointwise),
+    }
+
+
+def class_k_constants(lyap: np.ndarray, c: np.ndarray, c_min: float) -> dict:
+    """alpha1 = min L/c, alpha2 = max L/c over samples with ``c > c_min``."""
+    keep = c > c_min
+    if not np.any(keep):
+        return {"alpha1": None, "alpha2": None, "alpha_samples": 0}
+    ratio = lyap[keep] / c[keep]
+    return {
+        "alpha1": _f(ratio.min()),
+        "alpha2": _f(ratio.max()),
+        "alpha_samples": int(keep.sum()),
+    }
+
+
+def bound_a7(alpha1, alpha2, alpha3: float, gamma: float, mean_c0: float) -> float | None:
+    """Thesis eq. (A-7); None unless ``alpha1 > 0`` and ``alpha2`` is finite."""
+    if alpha1 is None or alpha2 is None or alpha1 <= 0 or gamma <= 0:
+        return None
+    return _f(alpha2 * (1 - gamma) / (alpha1 * gamma * (1 + alpha3 - gamma)) * mean_c0)
+
+
+def seed_statistics(
+    mode: str,
+    lyap: np.ndarray,
+    lyap_next: np.ndarray,
+    signal: np.ndarray,
+    residual: np.ndarray,
+    alive: np.ndarray,
+    *,
+    alpha3: float,
+    gamma: float,
+    eta: float = 0.0,
+    c_min: float = 1e-6,
+    bins: int = 30,
+) -> dict:
+    """Everything the certificate reports for one seed.
+
+    Args:
+        mode: ``"mss"`` or ``"uub"``.
+        lyap, lyap_next, signal, residual, alive: ``[E, T]`` per-step arrays.
+        alpha3, gamma: the agent's.
+        eta: UUB edge threshold: the checked set is ``signal > eta``.
+        c_min: smallest signal entering alpha1/alpha2.
+        bins: histogram bins of the residual.
+
+    Raises:
+        ValueError: non-finite L or residual on a visited transition.
+    """
+    alive = alive.astype(bool)
+    for name, x in (("L(s)", lyap), ("L(s')", lyap_next), ("residual", residual)):
+        if not np.all(np.isfinite(x[alive])):
+            raise ValueError(
+                f"{name} is not finite on {int((~np.isfinite(x[alive])).sum())} "
+                "visited transitions (NaN/inf in the Lyapunov critic)"
+            )
+    checked = alive & (signal > eta) if mode == "uub" else alive
+    n = int(checked.sum())
+    out: dict = {"transitions": int(alive.sum()), "checked": n}
+    first = signal[:, 0]
+    discount = gamma ** np.arange(signal.shape[1])
+    out["discounted_cost"] = float(np.mean(np.sum(signal * alive * discount, axis=1)))
+    out["mean_first_cost"] = float(np.mean(first))
+    if n == 0:
+        out["note"] = "no transition in the checked set (UUB: the policy never left the safe set)"
+        return out
+    res, d_l, c = residual[checked], (lyap_next - lyap)[checked], signal[checked]
+    counts, edges = np.histogram(res, bins=bins)
+    out |= {
+        "violation_rate": float(np.mean(res > 0)),
+        "violations": int(np.sum(res > 0)),
+        "mean_residual": float(np.mean(res)),
+        "holds_in_expectation": bool(np.mean(d_l) + alpha3 * np.mean(c) <= 0),
+        "residual_quantiles": {f"{q:g}": float(np.quantile(res, q)) for q in QUANTILES},
+        "residual_histogram": {"edges": edges.tolist(), "counts": counts.tolist()},
+        **margins(d_l, c),
+        **class_k_constants(lyap[checked], c, c_min),
+    }
+    if mode == "mss":
+        out["bound_a7"] = bound_a7(
+            out["alpha1"], out["alpha2"], alpha3, gamma, float(np.mean(first))
+        )
+        out["bound_premise_holds"] = out["holds_in_expectation"]
+    return out
