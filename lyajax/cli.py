@@ -423,6 +423,7 @@ def make_parser() -> argparse.ArgumentParser:
     from lyajax.evaluation.command import add_parser as add_eval_parser
 
     add_eval_parser(sub)
+    importlib.import_module("lyajax.certify").register(sub)
     return p
 
 
