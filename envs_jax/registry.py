@@ -135,6 +135,6 @@ def _ensure_builtin() -> None:
         return
     with _LOCK:
         if not _LOADED:
-            from envs_jax import classic, mjx  # noqa: F401  (register on import; mjx lazily)
+            from envs_jax import classic, mjx, pong  # noqa: F401  (register on import; mjx lazily)
 
             _LOADED = True
