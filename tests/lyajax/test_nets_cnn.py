@@ -7,10 +7,18 @@ import pytest
 
 from lyajax import nets_cnn as N
 
+SMALL = (36, 36, 4)  # 36 -> 8 -> 3 -> 1: the same layers on a cheap input (fast tests)
+
 
 @pytest.fixture(scope="module")
 def params():
+    """The thesis-sized network (84x84x4 input); its 3136x512 orthogonal init is the slow part."""
     return N.init(jax.random.key(0), 6)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return N.init(jax.random.key(4), 6, in_shape=SMALL)
 
 
 def test_layer_shapes_follow_the_thesis(params):
@@ -40,10 +48,10 @@ def test_orthogonal_init_with_baselines_gains(params):
 def test_apply_shapes_flat_and_image_inputs_agree(params):
     key = jax.random.key(1)
     img = jax.random.randint(key, (3, 84, 84, 4), 0, 256).astype(jnp.uint8)
-    out = jax.jit(N.apply)(params, img)
+    out = N.apply(params, img)
     assert out["policy"].shape == (3, 6)
     assert out["value"].shape == out["lyapunov"].shape == (3,)
-    flat = jax.jit(N.apply)(params, img.reshape(3, -1).astype(jnp.float32))
+    flat = N.apply(params, img.reshape(3, -1).astype(jnp.float32))
     for k in out:
         np.testing.assert_allclose(np.asarray(out[k]), np.asarray(flat[k]), rtol=1e-5, atol=1e-5)
     single = N.apply(params, img[0])
@@ -59,8 +67,9 @@ def test_apply_shapes_flat_and_image_inputs_agree(params):
     assert float(jnp.max(jnp.abs(out["policy"]))) < 0.5
 
 
-def test_gradients_reach_every_parameter(params):
-    img = jax.random.uniform(jax.random.key(2), (2, 84, 84, 4), minval=0, maxval=255)
+def test_gradients_reach_every_parameter(small):
+    params = small
+    img = jax.random.uniform(jax.random.key(2), (2, *SMALL), minval=0, maxval=255)
 
     def loss(p):
         o = N.apply(p, img)
@@ -77,9 +86,9 @@ def test_gradients_reach_every_parameter(params):
 
 
 def test_heads_subset_and_bad_input():
-    p = N.init(jax.random.key(3), 4, heads=("policy",))
+    p = N.init(jax.random.key(3), 4, heads=("policy",), in_shape=SMALL)
     assert set(p) == {"trunk", "policy"}
-    assert set(N.apply(p, jnp.zeros((84, 84, 4)))) == {"policy"}
+    assert set(N.apply(p, jnp.zeros(SMALL))) == {"policy"}
     with pytest.raises(ValueError, match="heads"):
         N.init(jax.random.key(0), 6, heads=("q",))
     with pytest.raises(ValueError, match="num_actions"):
@@ -87,4 +96,4 @@ def test_heads_subset_and_bad_input():
     with pytest.raises(ValueError, match="too small"):
         N.init(jax.random.key(0), 6, in_shape=(20, 20, 4))
     with pytest.raises(ValueError, match="obs must be"):
-        N.apply(p, jnp.zeros((84, 84, 3)))
+        N.apply(p, jnp.zeros((36, 36, 3)))
