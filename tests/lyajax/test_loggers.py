@@ -240,9 +240,8 @@ def test_cli_resume_appends_with_a_restart_marker(fake, tmp_path):  # noqa: F811
         ("wandb", "wandb is not installed; pip install wandb"),
     ],
 )
-def test_cli_bad_logger_is_exit_2_before_anything(
-    fake, tmp_path, capsys, monkeypatch, value, message
-):  # noqa: F811, E501
+@pytest.mark.usefixtures("fake")
+def test_cli_bad_logger_is_exit_2_before_anything(tmp_path, capsys, monkeypatch, value, message):
     monkeypatch.setattr(loggers.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(SystemExit) as e:
         train(tmp_path, "--logger", value)
@@ -282,3 +281,14 @@ def test_wandb_logger_keeps_its_run_id_across_resume(fake, tmp_path, monkeypatch
     inits = [c for c in calls if c[0] == "init"]
     assert len(inits) == 2 and inits[1][1]["id"] == run_id and inits[1][1]["resume"] == "allow"
     assert [c[1] for c in calls if c[0] == "log"] == [100, 200, 300, 400, 500, 600]
+
+
+def test_cli_unwritable_event_dir_is_exit_2_before_compiling(fake, tmp_path, capsys):  # noqa: F811
+    rc, out = train(tmp_path, "--seeds", "0", "--max-chunks", "1")
+    assert rc == 0
+    (out / loggers.TB_DIR).write_text("in the way")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    argv = ["train", "--no-progress", "--logger", "tensorboard", "--resume", str(out)]
+    assert cli.main(argv) == 2
+    assert "cannot write event files in" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
