@@ -59,7 +59,7 @@ class PongParams(NamedTuple):
     paddle_speed: jax.Array  # px/frame, controller speed (fitted to ale_py: 5.7)
     paddle_smoothing: jax.Array  # controller filter coefficient a in [0, 1) (fitted: 0.76)
     cpu_speed: jax.Array  # px per moving frame of the CPU paddle (measured: 2)
-    serve_delay: jax.Array  # frames from a reset or a point to the serve (measured: 58)
+    serve_delay: jax.Array  # frames from power-on to the first serve (measured: 59)
     points_to_win: jax.Array  # game over at this score (21)
     zone_y: jax.Array  # eq. 5-10 threshold, 150
     origin_row: jax.Array  # screen row of y = 0 (top of the white line, 24)
@@ -116,7 +116,7 @@ class Pong:
             paddle_speed=f32(5.7),
             paddle_smoothing=f32(0.76),
             cpu_speed=f32(2.0),
-            serve_delay=f32(58.0),
+            serve_delay=f32(59.0),
             points_to_win=f32(21.0),
             zone_y=f32(150.0),
             origin_row=f32(24.0),

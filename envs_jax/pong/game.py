@@ -14,17 +14,20 @@ docs/pong.md), not a transcription of the cartridge:
 * Agent paddle: the ALE drives Pong's paddle controller by moving a resistance a fixed step per
   frame; the game reads it through a low-pass filter. Modelled as a "knob" ``knob`` moved by
   ``paddle_speed`` px per frame (up for RIGHT, down for LEFT) and clipped to
-  [``KNOB_LOW``, ``KNOB_HIGH``], a filter ``filt <- a filt + (1 - a) knob`` with
-  ``a = paddle_smoothing``, and a reading ``paddle_y = clip(round(filt), 38, 203)`` that the game
-  takes on odd frames only (measured: RAM[51] changes every second frame).
-* CPU paddle: moves ``cpu_speed`` px toward the ball's y on six frames out of seven
-  (measured mean speed 12 px per 7 frames), with a 1 px dead zone; it jumps to the serve height
-  when a ball is served.
-* Ball: ``|dx|`` 1 px per frame (2 after an edge hit), ``dy`` in {-2..2} set by where it hits a
-  paddle (four-pixel sections from the paddle's centre), reflected at the walls.
-* Serve: ``serve_delay`` frames after a reset (58 measured) or a point, from the centre, towards
-  the CPU first and then towards the side that lost the point; the first serve starts at
-  ``ball_y = 129`` moving down (measured), later ones at a height drawn from the key.
+  [``KNOB_LOW``, ``KNOB_HIGH``] = [15, 204], a filter ``filt <- a filt + (1 - a) knob`` with
+  ``a = paddle_smoothing``, and a reading ``paddle_y = clip(round(filt), 38, 203)`` taken on odd
+  frames only (RAM[51] changes every second frame). Fitted: speed 5.7, a = 0.76 (mean error
+  about 1 px over 3000 random-action frames).
+* CPU paddle: 2 px per frame towards the ball's y (towards 0 between points), resting when
+  ``frame % 8 == 1``; at a serve it is placed 1 px below the ball (measured).
+* Ball: 1 px per frame in x; walls at ``ball_y < 46`` and ``> 205``; a paddle hit sets dy from
+  where the ball touches (:func:`bounce_dy`, 4-px sections, -2..2).
+* Serve: 59 frames after power-on and 63 after a point, from (128, 128), towards the CPU first
+  and then towards the side that lost the point, with the vertical direction of the ball at
+  the last point (down first).
+
+Not modelled (docs/pong.md): the 2 px/frame fast ball the cartridge produces after some hits
+with a moving paddle, and the one frame in which the ALE keeps the ball's y after a point.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ ACTION_DIRECTION = (0, 0, -1, 1, -1, 1)
 
 # geometry in RAM units (docs/pong.md)
 PADDLE_Y_MIN, PADDLE_Y_MAX = 38, 203  # RAM[51] range (measured)
-KNOB_LOW, KNOB_HIGH = 36.0, 204.0  # fitted knob limits (just beyond the reading's range)
+KNOB_LOW, KNOB_HIGH = 15.0, 204.0  # fitted knob limits (the top one well beyond the reading)
 PADDLE_START = 109  # RAM[51] at reset (measured)
 AGENT_ROW_OFFSET = 13  # top screen row = paddle_y - 13
 CPU_ROW_OFFSET = 15  # top screen row = cpu_y - 15
@@ -51,13 +54,13 @@ BALL_ROW_OFFSET, BALL_COL_OFFSET = 14, 49  # ball top-left pixel (ball_y - 14, b
 BALL_HEIGHT, BALL_WIDTH = 4, 2
 AGENT_COL, CPU_COL, PADDLE_WIDTH = 140, 16, 4  # paddle columns 140..143 and 16..19
 PLAY_TOP, PLAY_BOTTOM = 34, 193  # first and last screen row between the walls
-BALL_Y_MIN = PLAY_TOP + BALL_ROW_OFFSET  # 48: ball top at row 34
-BALL_Y_MAX = PLAY_BOTTOM - BALL_HEIGHT + 1 + BALL_ROW_OFFSET  # 204: ball bottom at row 193
-SERVE_X, FIRST_SERVE_Y = 128, 128  # measured first serve (RAM[49], RAM[54])
-SERVE_Y_LOW, SERVE_Y_HIGH = 80, 170  # later serves: uniform height in this range
-AGENT_SCORES_X = BALL_COL_OFFSET - BALL_WIDTH  # ball fully past the left edge
-CPU_SCORES_X = BALL_COL_OFFSET + 160  # ball fully past the right edge
-CPU_MOVE_PERIOD = 7  # the CPU paddle rests one frame in seven
+WALL_TOP_Y, WALL_BOTTOM_Y = 46, 205  # ball_y < 46 or > 205 bounces (measured)
+SERVE_X, SERVE_Y = 128, 128  # serve from the centre: first frame at (128 + dx, 128 + dy)
+AGENT_HIT_X, CPU_HIT_X = (188, 192), (66, 68)  # ball_x where a paddle can return the ball
+AGENT_REL, CPU_REL = (-2, 16), (-4, 14)  # ball_y - paddle_y over which the paddles overlap it
+AGENT_SCORES_X, CPU_SCORES_X = 52, 205  # a point when ball_x < 52 (agent) or > 205 (CPU)
+POINT_EXTRA_DELAY = 5  # 63 frames from a point to the next serve, 59 at power-on (measured)
+CPU_MOVE_PERIOD, CPU_REST_PHASE = 8, 1  # the CPU paddle rests when frame % 8 == 1
 
 
 class PongGame(NamedTuple):
@@ -74,7 +77,8 @@ class PongGame(NamedTuple):
     ball_dy: jax.Array  # px per frame, + = down
     in_play: jax.Array  # bool, a ball is on the field
     serve_timer: jax.Array  # frames until the next serve
-    serve_dx: jax.Array  # direction of the next serve
+    serve_dx: jax.Array  # x direction of the next serve (towards the side that lost)
+    serve_dy: jax.Array  # y direction of the next serve (that of the ball at the last point)
     agent_score: jax.Array  # RAM[14]
     cpu_score: jax.Array  # RAM[13]
 
@@ -98,6 +102,7 @@ def initial_game(serve_delay: jax.Array) -> PongGame:
         in_play=jnp.asarray(False),
         serve_timer=_i32(jnp.round(serve_delay)),
         serve_dx=_i32(-1),
+        serve_dy=_i32(1),
         agent_score=_i32(0),
         cpu_score=_i32(0),
     )
@@ -114,54 +119,39 @@ def _paddle(g: PongGame, direction: jax.Array, params) -> PongGame:
 
 
 def _cpu(g: PongGame, params) -> PongGame:
-    diff = g.ball_y - g.cpu_y
+    """2 px per frame towards the ball's y (towards 0 while no ball is in play), resting
+    one frame in eight (measured: RAM[50] holds still when ``frame % 8 == 1``)."""
     speed = jnp.round(params.cpu_speed).astype(jnp.int32)
-    step = jnp.where(diff > 1, speed, jnp.where(diff < -1, -speed, 0))
-    step = jnp.minimum(jnp.abs(step), jnp.abs(diff)) * jnp.sign(step)
-    moves = g.in_play & (g.frame % CPU_MOVE_PERIOD != 0)
-    cpu_y = jnp.clip(g.cpu_y + jnp.where(moves, step, 0), PADDLE_Y_MIN - 2, PADDLE_Y_MAX + 2)
+    step = jnp.sign(g.ball_y - g.cpu_y) * speed
+    moves = g.frame % CPU_MOVE_PERIOD != CPU_REST_PHASE
+    cpu_y = jnp.clip(g.cpu_y + jnp.where(moves, step, 0), 0, 255)
     return g._replace(cpu_y=cpu_y)
 
 
-def _bounce_dy(ball_y: jax.Array, paddle_top_row: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(dy, edge_hit) from where the ball's centre meets the paddle (4-px sections)."""
-    ball_centre = ball_y - BALL_ROW_OFFSET + BALL_HEIGHT // 2
-    rel = ball_centre - (paddle_top_row + PADDLE_HEIGHT // 2)  # -10 .. 10
-    dy = jnp.clip(jnp.floor_divide(rel + 2, 4), -2, 2)
-    return dy.astype(jnp.int32), jnp.abs(rel) >= 7
-
-
-def _overlaps(ball_y: jax.Array, paddle_top_row: jax.Array) -> jax.Array:
-    ball_top = ball_y - BALL_ROW_OFFSET
-    return (ball_top + BALL_HEIGHT > paddle_top_row) & (ball_top < paddle_top_row + PADDLE_HEIGHT)
+def bounce_dy(rel: jax.Array) -> jax.Array:
+    """New dy after a paddle hit, from ``rel = ball_y - paddle_y`` in RAM units: sections of
+    4 px, -2 for ``rel <= 0``, -1 for 1..4, 0 for 5..8, +1 for 9..12, +2 above (measured, the
+    same for both paddles)."""
+    return jnp.clip(jnp.floor_divide(rel - 1, 4) - 1, -2, 2).astype(jnp.int32)
 
 
 def _ball(g: PongGame) -> PongGame:
-    x = g.ball_x + g.ball_dx
-    y = g.ball_y + g.ball_dy
-    dy = g.ball_dy
-    low, high = y < BALL_Y_MIN, y > BALL_Y_MAX
-    y = jnp.where(low, 2 * BALL_Y_MIN - y, jnp.where(high, 2 * BALL_Y_MAX - y, y))
-    dy = jnp.where(low | high, -dy, dy)
-    dx = g.ball_dx
-    col = x - BALL_COL_OFFSET
-    agent_top = g.paddle_y - AGENT_ROW_OFFSET
-    cpu_top = g.cpu_y - CPU_ROW_OFFSET
-    hit_agent = (
-        (dx > 0) & (col + BALL_WIDTH > AGENT_COL) & (col < AGENT_COL + 2) & _overlaps(y, agent_top)
-    )
-    hit_cpu = (
-        (dx < 0)
-        & (col < CPU_COL + PADDLE_WIDTH)
-        & (col + BALL_WIDTH > CPU_COL + PADDLE_WIDTH - 2)
-        & _overlaps(y, cpu_top)
-    )
-    dy_agent, edge_agent = _bounce_dy(y, agent_top)
-    dy_cpu, edge_cpu = _bounce_dy(y, cpu_top)
-    speed = jnp.where(hit_agent, jnp.where(edge_agent, 2, 1), jnp.where(edge_cpu, 2, 1))
-    dy = jnp.where(hit_agent, dy_agent, jnp.where(hit_cpu, dy_cpu, dy))
-    dx = jnp.where(hit_agent, -speed, jnp.where(hit_cpu, speed, dx))
-    moved = g._replace(ball_x=x, ball_y=y, ball_dx=dx, ball_dy=dy)
+    """Collisions are decided on the previous frame's positions (as the cartridge: the ball
+    goes 1-2 px into a wall, then comes back 1 px further), then the ball moves. While the
+    ball is within a paddle's columns and overlaps it, every frame sets dy anew from where
+    it touches (measured: a ball sliding along a moving paddle changes dy twice)."""
+    x, y, dx, dy = g.ball_x, g.ball_y, g.ball_dx, g.ball_dy
+    low, high = y < WALL_TOP_Y, y > WALL_BOTTOM_Y
+    dy = jnp.where(low, jnp.abs(dy), jnp.where(high, -jnp.abs(dy), dy))
+    extra = jnp.where(low, 1, jnp.where(high, -1, 0))
+    rel_agent, rel_cpu = y - g.paddle_y, y - g.cpu_y
+    hit_agent = (x >= AGENT_HIT_X[0]) & (x <= AGENT_HIT_X[1])
+    hit_agent = hit_agent & (rel_agent >= AGENT_REL[0]) & (rel_agent <= AGENT_REL[1])
+    hit_cpu = (x >= CPU_HIT_X[0]) & (x <= CPU_HIT_X[1])
+    hit_cpu = hit_cpu & (rel_cpu >= CPU_REL[0]) & (rel_cpu <= CPU_REL[1])
+    dy = jnp.where(hit_agent, bounce_dy(rel_agent), jnp.where(hit_cpu, bounce_dy(rel_cpu), dy))
+    dx = jnp.where(hit_agent, -jnp.abs(dx), jnp.where(hit_cpu, jnp.abs(dx), dx))
+    moved = g._replace(ball_x=x + dx, ball_y=y + dy + extra, ball_dx=dx, ball_dy=dy)
     return jax.tree.map(lambda new, old: jnp.where(g.in_play, new, old), moved, g)
 
 
@@ -170,32 +160,33 @@ def _score(g: PongGame, serve_delay: jax.Array) -> tuple[PongGame, jax.Array]:
     agent_pt = g.in_play & (g.ball_x < AGENT_SCORES_X)
     cpu_pt = g.in_play & (g.ball_x > CPU_SCORES_X)
     point = agent_pt | cpu_pt
+    delay = jnp.round(serve_delay).astype(jnp.int32) + POINT_EXTRA_DELAY
     g = g._replace(
         agent_score=g.agent_score + agent_pt.astype(jnp.int32),
         cpu_score=g.cpu_score + cpu_pt.astype(jnp.int32),
         in_play=g.in_play & ~point,
+        ball_x=jnp.where(point, jnp.clip(g.ball_x, AGENT_SCORES_X, CPU_SCORES_X), g.ball_x),
         ball_y=jnp.where(point, 0, g.ball_y),
-        serve_timer=jnp.where(point, jnp.round(serve_delay).astype(jnp.int32), g.serve_timer),
+        serve_timer=jnp.where(point, delay, g.serve_timer),
         serve_dx=jnp.where(agent_pt, -1, jnp.where(cpu_pt, 1, g.serve_dx)),
+        serve_dy=jnp.where(point, jnp.where(g.ball_dy < 0, -1, 1), g.serve_dy),
     )
     return g, agent_pt.astype(jnp.float32) - cpu_pt.astype(jnp.float32)
 
 
-def _serve(g: PongGame, key: jax.Array) -> PongGame:
+def _serve(g: PongGame) -> PongGame:
     waiting = ~g.in_play
     timer = jnp.where(waiting, g.serve_timer - 1, g.serve_timer)
     serve = waiting & (timer <= 0)
-    first = (g.agent_score + g.cpu_score) == 0
-    height = jax.random.randint(key, (), SERVE_Y_LOW, SERVE_Y_HIGH + 1, jnp.int32)
-    y0 = jnp.where(first, FIRST_SERVE_Y, height)
+    y0 = SERVE_Y + g.serve_dy
     return g._replace(
         serve_timer=timer,
         in_play=g.in_play | serve,
-        ball_x=jnp.where(serve, SERVE_X, g.ball_x),
+        ball_x=jnp.where(serve, SERVE_X + g.serve_dx, g.ball_x),
         ball_y=jnp.where(serve, y0, g.ball_y),
         ball_dx=jnp.where(serve, g.serve_dx, g.ball_dx),
-        ball_dy=jnp.where(serve, 1, g.ball_dy),
-        cpu_y=jnp.where(serve, y0 + 2, g.cpu_y),
+        ball_dy=jnp.where(serve, g.serve_dy, g.ball_dy),
+        cpu_y=jnp.where(serve, y0 + 1, g.cpu_y),
     )
 
 
@@ -205,7 +196,7 @@ def frame_step(
     """Advance one emulator frame under ``action`` (an index into the minimal set).
 
     Args:
-        key: PRNG key (serve height of later serves).
+        key: PRNG key (unused: the cartridge's game is deterministic; kept for the protocol).
         g: game state.
         action: ``[]`` int32 index in ``0..5``.
         params: ``PongParams`` (paddle_speed, paddle_smoothing, cpu_speed, serve_delay,
@@ -214,10 +205,11 @@ def frame_step(
     Returns:
         ``(next_state, reward)`` with reward +1 / -1 when the agent / the CPU scores.
     """
+    del key  # the game is deterministic given the actions
     direction = jnp.asarray(ACTION_DIRECTION, jnp.float32)[action]
-    g = _paddle(g, direction, params)
     g = _ball(g)
+    g = _paddle(g, direction, params)
     g = _cpu(g, params)
     g, reward = _score(g, params.serve_delay)
-    g = _serve(g, key)
+    g = _serve(g)
     return g._replace(frame=g.frame + 1), reward
