@@ -3,7 +3,8 @@
 Coordinates follow the cartridge's RAM (docs/pong.md lists the addresses) so that a state can
 be compared with ``ale_py`` byte by byte:
 
-* agent paddle (right, green) ``paddle_y`` = RAM[51]; its top screen row is ``paddle_y - 13``;
+* agent paddle (right, green) ``paddle_y`` = RAM[51]; its top screen row is ``paddle_y - 13``
+  rounded down to an even row;
 * CPU paddle (left, orange) ``cpu_y`` = RAM[50]; its top screen row is ``cpu_y - 15``;
 * ball ``ball_x`` = RAM[49], ``ball_y`` = RAM[54]; its top-left pixel is at screen
   ``(ball_y - 14, ball_x - 49)``; scores RAM[14] (agent) and RAM[13] (CPU).

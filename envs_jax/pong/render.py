@@ -79,7 +79,7 @@ def render_grey(g: G.PongGame) -> jax.Array:
         return (rows >= top) & (rows < top + height) & (cols >= left) & (cols < left + width)
 
     walls = ((rows >= TOP_WALL[0]) & (rows <= TOP_WALL[1])) | (rows >= BOTTOM_WALL[0])
-    agent = play & box(g.paddle_y - G.AGENT_ROW_OFFSET, G.AGENT_COL, G.PADDLE_HEIGHT, 4)
+    agent = play & box(paddle_row_from_state(g), G.AGENT_COL, G.PADDLE_HEIGHT, 4)
     cpu = play & box(g.cpu_y - G.CPU_ROW_OFFSET, G.CPU_COL, G.PADDLE_HEIGHT, 4)
     ball_top, ball_left = g.ball_y - G.BALL_ROW_OFFSET, g.ball_x - G.BALL_COL_OFFSET
     ball = play & g.in_play & box(ball_top, ball_left, G.BALL_HEIGHT, G.BALL_WIDTH)
@@ -138,5 +138,7 @@ def locate_paddle(grey: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def paddle_row_from_state(g: G.PongGame) -> jax.Array:
-    """The agent paddle's top screen row from the game state: ``paddle_y - 13``."""
-    return (g.paddle_y - G.AGENT_ROW_OFFSET).astype(jnp.int32)
+    """The agent paddle's top screen row from the game state: ``paddle_y - 13`` rounded down
+    to an even row (the cartridge draws this paddle on a two-line grid: measured on ale_py
+    frames, the top row is ``paddle_y - 13`` for odd and ``paddle_y - 14`` for even RAM[51])."""
+    return ((g.paddle_y - G.AGENT_ROW_OFFSET) // 2 * 2).astype(jnp.int32)

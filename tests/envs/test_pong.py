@@ -71,7 +71,8 @@ def test_rendered_objects_are_where_the_state_says(trace):
     for t in (60, 120, 250):
         g = jax.tree.map(lambda x: x[t], games)
         img = greys[t]
-        top = int(g.paddle_y) - G.AGENT_ROW_OFFSET
+        top = int(R.paddle_row_from_state(g))
+        assert int(g.paddle_y) - 14 <= top <= int(g.paddle_y) - 13
         col = img[:, G.AGENT_COL : G.AGENT_COL + 4]
         rows = np.nonzero((col == R.GREY_AGENT).all(1))[0]
         assert rows.min() == max(top, G.PLAY_TOP) and rows.max() == min(top + 15, G.PLAY_BOTTOM)
@@ -87,7 +88,7 @@ def test_paddle_filter_and_state_give_the_same_safety_cost(safe, trace):
     _, params, _, _ = safe
     _, games, greys, _ = trace
     top, found = jax.jit(jax.vmap(R.locate_paddle))(jnp.asarray(greys))
-    state_top = np.asarray(games.paddle_y) - G.AGENT_ROW_OFFSET
+    state_top = np.asarray(jax.vmap(R.paddle_row_from_state)(games))
     assert np.all(np.asarray(found))
     np.testing.assert_array_equal(np.asarray(top), state_top)
     b_frame = jax.vmap(lambda g: safety_cost_from_frame(g, params))(jnp.asarray(greys))
@@ -137,7 +138,8 @@ def test_pong_has_no_safety_cost_but_flags_the_zone(safe, trace):
     st = env.unwrapped._state(g, frames, greys[159], 0.0, False, 1, params)
     assert float(st.safety_cost) == 0.0 and float(st.info["violation"]) == 1.0
     st_safe = safe[0].unwrapped._state(g, frames, greys[159], 0.0, False, 1, params)
-    assert float(st_safe.safety_cost) == float(paddle_safety_cost(int(g.paddle_y) - 13, params))
+    want = paddle_safety_cost(R.paddle_row_from_state(g), params)
+    assert float(st_safe.safety_cost) == float(want)
     assert float(st_safe.safety_cost) > 0
 
 
