@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lyajax import checkpoints, cli, runs
+from lyajax import checkpoints, cli, driver, runs
 from lyajax.certify.command import CSV_COLUMNS
 from lyajax.evaluation.loading import eval_env
 
@@ -25,24 +25,31 @@ TINY = ["actor_hidden=16,16", "lyapunov_hidden=16,16", "eval_every=500", "warmup
         "env.max_steps=30"]  # fmt: skip
 
 
-def untrained_run(path, algo="lac", env="cartpole-cost", sets=TINY, seeds=(0, 1)):
+def untrained_run(path, algo="lac", env="cartpole-cost", sets=TINY, seeds=(0, 1), steps=1000):
     """A run directory as ``lyajax train`` writes it, with random weights instead of trained
     ones (filled in numpy: an eager ``agent.init`` costs seconds of per-op compiles) and the
     agent's own hyperparameters (alpha3, gamma, ...)."""
-    built = cli.build(algo, env, list(sets), 1000)
+    built = cli.build(algo, env, list(sets), steps)
     path.mkdir(parents=True)
     record = cli.config_record(built, list(seeds), 1)
     runs.write_json(path / runs.CONFIG, record)
     e = eval_env(record, built.configs, None, ())[0]
     keys = jax.vmap(jax.random.key)(jnp.arange(len(seeds), dtype=jnp.uint32))
-    template = jax.eval_shape(jax.vmap(built.trainer.init), keys).agent
-    hparams = built.configs["agent"].hparams(e.action_size)
+    template = driver._agent_state(jax.eval_shape(jax.vmap(built.trainer.init), keys))
+    cfg = built.configs["agent"]
+    try:
+        hparams = cfg.hparams(e.action_size)
+    except TypeError:  # on-policy configs take no action size
+        hparams = cfg.hparams()
     rng = np.random.default_rng(0)
     fill = lambda x: rng.normal(0, 0.3, x.shape) if x.dtype.kind == "f" else np.zeros(x.shape)
     state = jax.tree.map(lambda x: fill(x).astype(x.dtype), template)
     hp = jax.tree.map(lambda h, x: np.broadcast_to(np.asarray(h, x.dtype), x.shape),
                       hparams, template.hparams)  # fmt: skip
-    checkpoints.save_params(path / runs.PARAMS, state._replace(hparams=hp))
+    state = state._replace(hparams=hp)
+    if hasattr(state, "obs_stats"):  # on-policy: a valid normaliser (positive variances)
+        state = state._replace(obs_stats=jax.tree.map(np.ones_like, state.obs_stats))
+    checkpoints.save_params(path / runs.PARAMS, state)
     return path
 
 
