@@ -20,8 +20,8 @@ Thesis §5-3-2 specifies two hidden layers of 256 tanh units for the actor, Q an
 networks; the original code uses ReLU (notes §1.0). ``activation`` selects it per agent.
 
 Also here, for every agent: :func:`float32_hparams` (a config's ``Hparams``), and for the
-off-policy configs the validation blocks they share (:func:`check_widths`,
-:func:`check_learning`, :func:`check_temperature`, :func:`check_alpha3`) and the
+off-policy configs the validation blocks they share (:func:`check_learning`,
+:func:`check_temperature`, :func:`check_alpha3`) and the
 log-temperature / log-multiplier pieces of the SAC family (:func:`init_log_alpha_lagrange`,
 :func:`lagrange_step`).
 """
@@ -37,7 +37,7 @@ import jax.numpy as jnp
 from lyajax import distributions as D
 from lyajax import nets, optim
 from lyajax.losses import lagrangian as LG
-from lyajax.train.config import check_range
+from lyajax.validation import check_range
 
 LYAPUNOV_HEADS = ("sum_of_squares", "linear")
 
@@ -168,12 +168,6 @@ def float32_hparams(hparams_cls: type, config: Any, owner: str = "", action_size
             value = -float(action_size)
         vals.append(value)
     return hparams_cls(*(jnp.asarray(v, jnp.float32) for v in vals))
-
-
-def check_widths(owner: str, field: str, widths: Sequence[int]) -> None:
-    """``ValueError`` unless ``widths`` is a non-empty tuple of ints >= 1."""
-    if not widths or any(int(h) < 1 for h in widths):
-        raise ValueError(f"{owner}.{field} = {widths!r} must be non-empty widths >= 1")
 
 
 def check_learning(owner: str, cfg: Any, lr_fields: Sequence[str]) -> None:

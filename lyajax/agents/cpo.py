@@ -54,15 +54,15 @@ import jax
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import onpolicy_common as opc
 from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_kl, gaussian_log_prob
 from lyajax.losses import trust_region as tr
 from lyajax.losses.gae import gae_batch
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.types import Agent, Rollout
+from lyajax.validation import check_choice, check_positive_int, check_range, check_widths
 
 FAMILY = "on_policy"
 ESTIMATORS = ("thesis", "code")
@@ -113,7 +113,7 @@ class Config:
     def __post_init__(self):
         o = f"{self.ALGO}.Config"
         for name in ("policy_hidden", "value_hidden", "safety_hidden"):
-            opc.check_hidden(o, name, getattr(self, name))
+            check_widths(o, name, getattr(self, name))
         check_choice(o, "critic_activation", self.critic_activation, ACTIVATIONS)
         check_choice(o, "constraint_estimator", self.constraint_estimator, ESTIMATORS)
         check_range(o, "init_log_std", self.init_log_std, -5.0, 2.0)

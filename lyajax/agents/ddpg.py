@@ -33,13 +33,13 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import nets, optim
 from lyajax.agents import common as C
 from lyajax.losses import sac as S
 from lyajax.losses.returns import td_target
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_range
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_range, check_widths
 
 FAMILY = "off_policy"
 Q_VALUE = "train/q_value"
@@ -53,9 +53,6 @@ class Hparams(NamedTuple):
     gamma: jax.Array
     tau: jax.Array
     noise_std: jax.Array
-
-
-check_widths = C.check_widths  # public here before it moved to ``common`` (LDDPG uses it)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -98,8 +95,8 @@ def validate_ddpg(cfg: Any, owner: str) -> None:
     check_choice(owner, "activation", cfg.activation, ("relu", "tanh", "elu"))
     C.check_learning(owner, cfg, ("lr_actor", "lr_critic"))
     check_range(owner, "noise_std", cfg.noise_std, 0.0, None)
-    C.check_widths(owner, "actor_hidden", cfg.actor_hidden)
-    C.check_widths(owner, "critic_hidden", cfg.critic_hidden)
+    check_widths(owner, "actor_hidden", cfg.actor_hidden)
+    check_widths(owner, "critic_hidden", cfg.critic_hidden)
 
 
 def default_config(env_name: str, *, source: str = "code", objective: str | None = None):

@@ -32,13 +32,13 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_positive_int, check_widths
 
 FAMILY = "off_policy"
 
@@ -128,7 +128,7 @@ class Config:
         C.check_alpha3(o, self.alpha3, self.lyapunov)
         C.check_temperature(o, self, multiplier=True)
         for f in ("actor_hidden", "lyapunov_hidden"):
-            C.check_widths(o, f, getattr(self, f))
+            check_widths(o, f, getattr(self, f))
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""

@@ -41,13 +41,13 @@ from typing import ClassVar, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import cpo, lppo
 from lyajax.losses.gae import gae_batch
 from lyajax.losses.returns import horizon_sum
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.types import Agent, Rollout
+from lyajax.validation import check_choice, check_positive_int, check_range
 
 FAMILY = "on_policy"
 TARGETS = ("nstep", "value", "cost")

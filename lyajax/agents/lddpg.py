@@ -39,13 +39,13 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import ddpg as DD
 from lyajax.losses import lyapunov as LY
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_positive_int, check_range, check_widths
 
 FAMILY = "off_policy"
 
@@ -112,7 +112,7 @@ class Config:
         DD.validate_ddpg(self, o)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
-        C.check_widths(o, "lyapunov_hidden", self.lyapunov_hidden)
+        check_widths(o, "lyapunov_hidden", self.lyapunov_hidden)
         for f in ("lr_lyapunov", "lr_lagrange"):
             check_range(o, f, getattr(self, f), 0.0, 1.0)
         check_range(o, "alpha3", self.alpha3, 0.0, None)

@@ -70,15 +70,15 @@ from typing import ClassVar, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import nets
 from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
 from lyajax.distributions import gaussian_log_prob
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_range
 from lyajax.types import Agent
+from lyajax.validation import check_choice, check_range
 
 FAMILY = "on_policy"
 LOG_LAGRANGE = "log_lagrange_multiplier"  # params key of log lambda (lagrange_update="log_adam")

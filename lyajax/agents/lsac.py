@@ -51,14 +51,14 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses import sac as S
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_positive_int, check_widths
 
 FAMILY = "off_policy"
 LYAPUNOV_KINDS = ("value", "cost")
@@ -99,7 +99,7 @@ def _check_common(o: str, cfg: Any, lr_fields: tuple[str, ...]) -> None:
     C.check_learning(o, cfg, lr_fields)
     C.check_temperature(o, cfg, multiplier=True)
     for f in ("actor_hidden", "critic_hidden", "safety_hidden"):
-        C.check_widths(o, f, getattr(cfg, f))
+        check_widths(o, f, getattr(cfg, f))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

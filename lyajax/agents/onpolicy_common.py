@@ -9,8 +9,7 @@
 - :func:`minibatch_sgd`: E epochs x M shuffled minibatches in ``lax.scan`` (baselines PPO2).
 - :class:`OnPolicyState`, the agent-state convention of the on-policy trainer: a NamedTuple
   with an ``hparams`` field (the trainer swaps it in to vmap over hyperparameters).
-- :func:`make_act` (the policy's ``act``) and :func:`check_hidden`, shared by the PPO and
-  CPO families.
+- :func:`make_act` (the policy's ``act``), shared by the PPO and CPO families.
 """
 
 from __future__ import annotations
@@ -123,14 +122,6 @@ def make_act(normalize: bool, activation: str = "tanh") -> Callable:
         return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
 
     return act
-
-
-def check_hidden(owner: str, field: str, sizes: Any) -> None:
-    """``ValueError`` unless ``sizes`` is a non-empty tuple of ints > 0 (a layer-width list)."""
-    if not (
-        isinstance(sizes, tuple) and sizes and all(isinstance(h, int) and h > 0 for h in sizes)
-    ):
-        raise ValueError(f"{owner}.{field} = {sizes!r} must be a non-empty tuple of ints > 0")
 
 
 # --- observation normalisation ---------------------------------------------------------

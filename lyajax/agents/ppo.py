@@ -35,8 +35,8 @@ from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_log_prob
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
-from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.types import Agent
+from lyajax.validation import check_choice, check_positive_int, check_range, check_widths
 
 FAMILY = "on_policy"
 
@@ -81,7 +81,7 @@ class Config:
 
     def _validate(self) -> None:
         owner = f"{self.ALGO}.Config"
-        common.check_hidden(owner, "hidden", self.hidden)
+        check_widths(owner, "hidden", self.hidden)
         check_choice(owner, "activation", self.activation, tuple(nets.ACTIVATIONS))
         check_positive_int(owner, "num_epochs", self.num_epochs)
         check_positive_int(owner, "num_minibatches", self.num_minibatches)

@@ -27,13 +27,13 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import sac as S
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_widths
 
 FAMILY = "off_policy"
 
@@ -84,7 +84,7 @@ class Config:
         check_choice(o, "activation", self.activation, ("relu", "tanh", "elu"))
         C.check_learning(o, self, ("lr_actor", "lr_critic", "lr_alpha"))
         C.check_temperature(o, self, multiplier=False)
-        C.check_widths(o, "hidden", self.hidden)
+        check_widths(o, "hidden", self.hidden)
 
     def hparams(self, action_size: int | None = None) -> Hparams:
         """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""

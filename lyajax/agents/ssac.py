@@ -35,15 +35,15 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import lsac as LS
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses.returns import td_target
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_range
 from lyajax.types import Agent, OffPolicyBatch
+from lyajax.validation import check_choice, check_range
 
 FAMILY = "off_policy"
 SAFETY_COST_LOSS = "train/safety_critic_loss"

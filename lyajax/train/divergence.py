@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lyajax.train import metrics as M
+from lyajax import metrics as M
 
 #: Largest tolerated fraction of a chunk's env steps whose physics diverged.
 MAX_RATE = 0.01

@@ -19,8 +19,8 @@ import jax
 import jax.numpy as jnp
 
 from envs_jax import wrappers
+from lyajax import metrics as M
 from lyajax import rollout
-from lyajax.train import metrics as M
 from lyajax.types import Agent, Trainer
 
 # Per-step means of the three env signals, reported by both loops (lyajax.train.metrics).

@@ -55,11 +55,11 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import buffers, rollout
+from lyajax import metrics as M
 from lyajax.train import loop_parts
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int, check_range
 from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, OffPolicyBatch, Trainer, Transition
+from lyajax.validation import check_choice, check_positive_int, check_range
 
 _OWNER = "OffPolicyConfig"
 

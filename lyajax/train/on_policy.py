@@ -43,12 +43,12 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from lyajax import metrics as M
 from lyajax import rollout as rollout_lib
 from lyajax.train import loop_parts
-from lyajax.train import metrics as M
-from lyajax.train.config import check_choice, check_positive_int
 from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, Rollout, Trainer
+from lyajax.validation import check_choice, check_positive_int
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

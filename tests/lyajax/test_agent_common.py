@@ -3,8 +3,8 @@
 import jax.numpy as jnp
 import pytest
 
-from lyajax.agents import common as C
 from lyajax.agents import cpo, ddpg, lac, lcpo, lddpg, lppo, lsac, ppo, sac, sppo, ssac
+from lyajax.validation import check_widths
 
 
 @pytest.mark.parametrize("module", [ppo, sppo, lppo, cpo, lcpo])
@@ -47,7 +47,8 @@ def test_ddpg_hparams_ignore_action_size(module):
     assert type(cfg.hparams()) is module.Hparams
 
 
-def test_check_widths_is_shared():
-    assert ddpg.check_widths is C.check_widths
-    with pytest.raises(ValueError, match=r"X.w = \(0,\) must be non-empty widths >= 1"):
-        C.check_widths("X", "w", (0,))
+@pytest.mark.parametrize("bad", [(0,), (), (64, 1.5), (True,), "64", None])
+def test_one_width_validator(bad):
+    with pytest.raises(ValueError, match=r"X.w = .* must be a non-empty tuple of ints >= 1"):
+        check_widths("X", "w", bad)
+    check_widths("X", "w", (64, 1))

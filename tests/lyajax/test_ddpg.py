@@ -7,9 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from lyajax import metrics as M
 from lyajax.agents import common as C
 from lyajax.agents import ddpg, lddpg
-from lyajax.train import metrics as M
 from lyajax.types import OffPolicyBatch, Transition
 
 OBS, ACT = 3, 1

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from envs_jax.base import make_state
+from lyajax import metrics as M
 from lyajax import rollout
 from lyajax.agents import ppo, sac
-from lyajax.train import metrics as M
 from lyajax.train import off_policy, on_policy
 
 EVERY = 5  # an episode's 5th step diverges

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from lyajax import driver, runs
+from lyajax import metrics as M
 from lyajax.train import divergence
-from lyajax.train import metrics as M
 from lyajax.types import Trainer
 
 SPE = 1000  # env steps per chunk

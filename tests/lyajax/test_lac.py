@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from test_off_policy import ConstCostEnv
 
+from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import lac
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
-from lyajax.train import metrics as M
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 from lyajax.types import OffPolicyBatch, Transition
 

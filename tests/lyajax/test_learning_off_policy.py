@@ -14,8 +14,8 @@ import jax
 import pytest
 
 from envs_jax.registry import make
+from lyajax import metrics as M
 from lyajax.agents import lac, sac
-from lyajax.train import metrics as M
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 
 BUDGET = OffPolicyConfig(

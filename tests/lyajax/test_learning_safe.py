@@ -91,9 +91,9 @@ import numpy as np
 import pytest
 
 from envs_jax.registry import make
+from lyajax import metrics as M
 from lyajax.agents import lsac, sac
 from lyajax.rollout import evaluate
-from lyajax.train import metrics as M
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 
 pytestmark = pytest.mark.slow

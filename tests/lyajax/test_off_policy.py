@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from envs_jax.base import make_state
+from lyajax import metrics as M
 from lyajax.agents import lac, sac
-from lyajax.train import metrics as M
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from test_off_policy import ConstCostEnv
 
+from lyajax import metrics as M
 from lyajax.agents import common as C
 from lyajax.agents import sac
 from lyajax.losses import sac as S
-from lyajax.train import metrics as M
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 from lyajax.types import OffPolicyBatch, Transition
 

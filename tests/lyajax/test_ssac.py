@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from lyajax import metrics as M
 from lyajax.agents import lsac, ssac
-from lyajax.train import metrics as M
 from lyajax.types import OffPolicyBatch, Transition
 
 OBS, ACT = 3, 1
