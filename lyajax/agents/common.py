@@ -19,15 +19,17 @@ code's Glorot-initialised first-layer bias of the critics is not reproduced).
 Thesis §5-3-2 specifies two hidden layers of 256 tanh units for the actor, Q and Lyapunov
 networks; the original code uses ReLU (notes §1.0). ``activation`` selects it per agent.
 
-Also here, for every agent: :func:`float32_hparams` (a config's ``Hparams``), and for the
-off-policy configs the validation blocks they share (:func:`check_learning`,
-:func:`check_temperature`, :func:`check_alpha3`) and the
+Also here: the config bases of the SAC family (:class:`SACFamilyConfig`, with a
+multiplier :class:`MultiplierSACConfig`, with twin and safety critics
+:class:`SafeSACConfig`), which hold the shared fields and their checks; the checks DDPG
+and the Lyapunov agents share (:func:`check_learning`, :func:`check_alpha3`); and the
 log-temperature / log-multiplier pieces of the SAC family (:func:`init_log_alpha_lagrange`,
 :func:`lagrange_step`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -36,8 +38,9 @@ import jax.numpy as jnp
 
 from lyajax import distributions as D
 from lyajax import nets, optim
+from lyajax.hparams import Traced, owner, traced
 from lyajax.losses import lagrangian as LG
-from lyajax.validation import check_range
+from lyajax.validation import check_choice, check_range, check_widths
 
 LYAPUNOV_HEADS = ("sum_of_squares", "linear")
 
@@ -149,25 +152,9 @@ def default_objective(env_name: str) -> str:
     return "reward" if ("-safe" in env_name or env_name.startswith("point-circle")) else "cost"
 
 
-# --- configs: hparams and shared validation ------------------------------------------
+# --- configs: the SAC-family bases and shared validation --------------------------------
 
-
-def float32_hparams(hparams_cls: type, config: Any, owner: str = "", action_size=None):
-    """``hparams_cls`` filled from the same-named fields of ``config``, as float32 scalars.
-
-    A ``target_entropy`` field left at ``None`` becomes ``-action_size`` (H_t = -dim(A),
-    the SAC default of Haarnoja et al. that Tables 5-2/5-3 refine per env); ``owner``
-    names the config in the error raised when ``action_size`` is then missing.
-    """
-    vals = []
-    for name in hparams_cls._fields:
-        value = getattr(config, name)
-        if name == "target_entropy" and value is None:
-            if action_size is None:
-                raise ValueError(f"{owner}.hparams: target_entropy is None; pass action_size")
-            value = -float(action_size)
-        vals.append(value)
-    return hparams_cls(*(jnp.asarray(v, jnp.float32) for v in vals))
+ACTIVATIONS = ("tanh", "relu", "elu")
 
 
 def check_learning(owner: str, cfg: Any, lr_fields: Sequence[str]) -> None:
@@ -179,25 +166,97 @@ def check_learning(owner: str, cfg: Any, lr_fields: Sequence[str]) -> None:
     check_range(owner, "tau", cfg.tau, 0.0, 1.0, lo_open=True)
 
 
-def check_temperature(owner: str, cfg: Any, *, multiplier: bool) -> None:
-    """``alpha_init > 0``, a finite ``target_entropy`` or ``None`` (eq. 4-6) and, with
-    ``multiplier``, the log-multiplier clip ``0 <= lagrange_min < lagrange_max`` with
-    ``lagrange_init`` inside it (thesis §5-6-1, :mod:`lyajax.losses.lagrangian`)."""
-    check_range(owner, "alpha_init", cfg.alpha_init, 0.0, None, lo_open=True)
-    if multiplier:
-        check_range(owner, "lagrange_min", cfg.lagrange_min, 0.0, None)
-        check_range(owner, "lagrange_max", cfg.lagrange_max, cfg.lagrange_min, None, lo_open=True)
-        check_range(owner, "lagrange_init", cfg.lagrange_init, cfg.lagrange_min, cfg.lagrange_max)
-    if cfg.target_entropy is not None:
-        check_range(owner, "target_entropy", cfg.target_entropy)
-
-
 def check_alpha3(owner: str, alpha3: float, lyapunov: str) -> None:
     """``alpha3 >= 0``; in [0, 1) for a ``"cost"`` Lyapunov function (thesis §5-5)."""
     if lyapunov == "cost":
         check_range(owner, "alpha3", alpha3, 0.0, 1.0, hi_open=True)
     else:
         check_range(owner, "alpha3", alpha3, 0.0, None)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SACFamilyConfig(Traced):
+    """Fields and checks of every SAC-family config (SAC, LAC, LSAC, SSAC).
+
+    Each agent's ``Config`` docstring gives its values and their sources.
+
+    Attributes:
+        activation: hidden activation of all networks (§5-3-2: tanh; code: relu).
+        lr_actor: actor learning rate.
+        lr_alpha: temperature learning rate (code: the actor lr).
+        gamma: discount, in [0, 1).
+        tau: Polyak target smoothing, in (0, 1] (thesis Alg. 1-3).
+        target_entropy: H_t of eq. (4-6), finite; ``None`` = -dim(A).
+        alpha_init: alpha0 > 0.
+
+    Checks, also of a subclass's fields: every ``lr_*`` in [0, 1] and every ``*hidden`` a
+    tuple of widths (:func:`lyajax.validation.check_widths`).
+    """
+
+    activation: str = "tanh"
+    lr_actor: float = traced(1e-4)
+    lr_alpha: float = traced(1e-4)
+    gamma: float = traced(0.99)
+    tau: float = traced(0.005)
+    target_entropy: float | None = traced(None)
+    alpha_init: float = traced(1.0)
+
+    def __post_init__(self):
+        self._validate(owner(self))
+
+    def _validate(self, o: str) -> None:
+        check_choice(o, "activation", self.activation, ACTIVATIONS)
+        names = [f.name for f in dataclasses.fields(self)]
+        check_learning(o, self, [n for n in names if n.startswith("lr_")])
+        for n in names:
+            if n.endswith("hidden"):
+                check_widths(o, n, getattr(self, n))
+        check_range(o, "alpha_init", self.alpha_init, 0.0, None, lo_open=True)
+        if self.target_entropy is not None:
+            check_range(o, "target_entropy", self.target_entropy)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MultiplierSACConfig(SACFamilyConfig):
+    """The SAC family with a multiplier lambda learned in log space and clipped (LAC,
+    LSAC, SSAC; thesis §5-6-1, :mod:`lyajax.losses.lagrangian`).
+
+    Attributes:
+        lr_lagrange: lambda lr (code: the actor lr).
+        decay_lagrange_lr: decay lambda's lr with the others (GLC code) or keep it (HAN).
+        lagrange_init: lambda0, inside the clip.
+        lagrange_min: lower clip of lambda, >= 0.
+        lagrange_max: upper clip of lambda, > ``lagrange_min``.
+    """
+
+    lr_lagrange: float = traced(1e-4)
+    decay_lagrange_lr: bool = True
+    lagrange_init: float = traced(1.0)
+    lagrange_min: float = traced(0.0)
+    lagrange_max: float = traced(50.0)
+
+    def _validate(self, o: str) -> None:
+        super()._validate(o)
+        check_range(o, "lagrange_min", self.lagrange_min, 0.0, None)
+        check_range(o, "lagrange_max", self.lagrange_max, self.lagrange_min, None, lo_open=True)
+        check_range(o, "lagrange_init", self.lagrange_init, self.lagrange_min, self.lagrange_max)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SafeSACConfig(MultiplierSACConfig):
+    """LSAC and SSAC: twin reward critics Q_1, Q_2 and a safety critic besides the actor.
+
+    Attributes:
+        actor_hidden: actor widths (§5-3-2: 256-256).
+        critic_hidden: twin Q widths (§5-3-2: 256-256).
+        safety_hidden: widths of the safety critic (L_c or Q_c; 256-256).
+        lr_critic: Q lr (Table 5-2: 3e-4).
+    """
+
+    actor_hidden: tuple[int, ...] = (256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    safety_hidden: tuple[int, ...] = (256, 256)
+    lr_critic: float = traced(3e-4)
 
 
 # --- log temperature and log multiplier (LAC, LSAC, SSAC) ------------------------------

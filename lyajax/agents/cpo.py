@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -57,8 +57,8 @@ from jax.flatten_util import ravel_pytree
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import onpolicy_common as opc
-from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_kl, gaussian_log_prob
+from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import trust_region as tr
 from lyajax.losses.gae import gae_batch
 from lyajax.types import Agent, Rollout
@@ -69,25 +69,9 @@ ESTIMATORS = ("thesis", "code")
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (vmappable; field meanings as in :class:`Config`)."""
-
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    safety_gae_lambda: jax.Array
-    max_kl: jax.Array
-    cg_damping: jax.Array
-    safety_threshold: jax.Array
-    value_lr: jax.Array
-    safety_lr: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(Traced):
     """CPO settings (sources in the module docstring)."""
-
-    ALGO: ClassVar[str] = "cpo"
-    HPARAMS: ClassVar[type] = Hparams  # what :meth:`hparams` returns (LCPO: its own)
 
     policy_hidden: tuple[int, ...] = (64, 64)  # thesis §5-3-1; code (64, 32)
     value_hidden: tuple[int, ...] = (64, 64)  # thesis §5-3-1; code (256, 128)
@@ -95,23 +79,23 @@ class Config:
     critic_activation: str = "tanh"  # thesis §5-3-1; code relu
     init_log_std: float = 0.0  # baselines log-std init
     normalize_obs: bool = False  # running obs normalisation (the CPO code has none)
-    gamma: float = 0.995  # discount (code, notes §1.8)
-    gae_lambda: float = 0.95  # reward GAE lambda (code)
-    safety_gae_lambda: float = 0.5  # safety GAE lambda (code)
-    max_kl: float = 0.01  # trust-region radius delta (code; Achiam et al.)
+    gamma: float = traced(0.995)  # discount (code, notes §1.8)
+    gae_lambda: float = traced(0.95)  # reward GAE lambda (code)
+    safety_gae_lambda: float = traced(0.5)  # safety GAE lambda (code)
+    max_kl: float = traced(0.01)  # trust-region radius delta (code; Achiam et al.)
     cg_iters: int = 10  # conjugate-gradient iterations (code)
-    cg_damping: float = 1e-5  # Fisher damping (code; 0.1 in Ray et al. 2019)
+    cg_damping: float = traced(1e-5)  # Fisher damping (code; 0.1 in Ray et al. 2019)
     backtrack_factor: float = 0.8  # line-search shrink factor (code)
     backtrack_steps: int = 15  # line-search candidates (code)
     fvp_subsample: float = 1.0  # fraction of the batch used for Fisher products (code 0.2)
-    safety_threshold: float = 0.0  # d of eq. (2-39) (code CPO config: 0)
+    safety_threshold: float = traced(0.0)  # d of eq. (2-39) (code CPO config: 0)
     constraint_estimator: str = "thesis"  # "thesis" or "code" (module docstring)
-    value_lr: float = 1e-4  # Adam lr of V (code)
-    safety_lr: float = 1e-4  # Adam lr of V_c / L (code)
+    value_lr: float = traced(1e-4)  # Adam lr of V (code)
+    safety_lr: float = traced(1e-4)  # Adam lr of V_c / L (code)
     critic_steps: int = 10  # full-batch Adam steps per critic and iteration (code)
 
     def __post_init__(self):
-        o = f"{self.ALGO}.Config"
+        o = owner(self)
         for name in ("policy_hidden", "value_hidden", "safety_hidden"):
             check_widths(o, name, getattr(self, name))
         check_choice(o, "critic_activation", self.critic_activation, ACTIVATIONS)
@@ -133,9 +117,8 @@ class Config:
         check_range(o, "safety_lr", self.safety_lr, 0.0, 1.0, lo_open=True)
         check_positive_int(o, "critic_steps", self.critic_steps)
 
-    def hparams(self) -> Hparams:
-        """The sweepable float32 scalars of this config (its ``HPARAMS`` fields)."""
-        return float32_hparams(self.HPARAMS, self)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str = "") -> Config:

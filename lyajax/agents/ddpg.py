@@ -36,6 +36,7 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax import nets, optim
 from lyajax.agents import common as C
+from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import sac as S
 from lyajax.losses.returns import td_target
 from lyajax.types import Agent, OffPolicyBatch
@@ -45,18 +46,8 @@ FAMILY = "off_policy"
 Q_VALUE = "train/q_value"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_critic: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    noise_std: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(Traced):
     """DDPG settings (module docstring; notes §1.9).
 
     Attributes:
@@ -75,18 +66,17 @@ class Config:
     activation: str = "relu"
     actor_hidden: tuple[int, ...] = (256, 128)
     critic_hidden: tuple[int, ...] = (256, 256)
-    lr_actor: float = 3e-4
-    lr_critic: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    noise_std: float = 0.1
+    lr_actor: float = traced(3e-4)
+    lr_critic: float = traced(3e-4)
+    gamma: float = traced(0.99)
+    tau: float = traced(0.005)
+    noise_std: float = traced(0.1)
 
     def __post_init__(self):
-        validate_ddpg(self, "DDPGConfig")
+        validate_ddpg(self, owner(self))
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``action_size`` unused, API symmetry)."""
-        return C.float32_hparams(Hparams, self, "DDPGConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def validate_ddpg(cfg: Any, owner: str) -> None:

@@ -35,10 +35,11 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.types import Agent, OffPolicyBatch
-from lyajax.validation import check_choice, check_positive_int, check_widths
+from lyajax.validation import check_choice, check_positive_int
 
 FAMILY = "off_policy"
 
@@ -51,25 +52,8 @@ TABLE_5_3 = {
 }
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_lyapunov: jax.Array
-    lr_lagrange: jax.Array
-    lr_alpha: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    alpha3: jax.Array
-    target_entropy: jax.Array
-    alpha_init: jax.Array
-    lagrange_init: jax.Array
-    lagrange_min: jax.Array
-    lagrange_max: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(C.MultiplierSACConfig):
     """LAC settings (defaults: Table 5-3 CartPole column, §5-3-2, notes §1.0-1.2).
 
     Attributes:
@@ -99,40 +83,24 @@ class Config:
     lyapunov: str = "value"
     horizon: int = 5
     head: str = "sum_of_squares"
-    activation: str = "tanh"
     actor_hidden: tuple[int, ...] = (256, 256)
     lyapunov_hidden: tuple[int, ...] = (256, 256)
     lyapunov_features: int = 16
-    lr_actor: float = 1e-4
-    lr_lyapunov: float = 3e-4
-    lr_lagrange: float = 1e-4
-    lr_alpha: float = 1e-4
+    lr_lyapunov: float = traced(3e-4)
     decay_lagrange_lr: bool = False
-    gamma: float = 0.99
-    tau: float = 0.005
-    alpha3: float = 1.0
-    target_entropy: float | None = None
-    alpha_init: float = 1.0
-    lagrange_init: float = 1.0
-    lagrange_min: float = 0.0
+    alpha3: float = traced(1.0)
     lagrange_max: float = 1.0
 
-    def __post_init__(self):
-        o = "LACConfig"
+    def _validate(self, o: str) -> None:
+        super()._validate(o)
         check_choice(o, "lyapunov", self.lyapunov, LY.LYAPUNOV_KINDS)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
-        check_choice(o, "activation", self.activation, ("tanh", "relu", "elu"))
         check_positive_int(o, "horizon", self.horizon)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
-        C.check_learning(o, self, ("lr_actor", "lr_lyapunov", "lr_lagrange", "lr_alpha"))
         C.check_alpha3(o, self.alpha3, self.lyapunov)
-        C.check_temperature(o, self, multiplier=True)
-        for f in ("actor_hidden", "lyapunov_hidden"):
-            check_widths(o, f, getattr(self, f))
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        return C.float32_hparams(Hparams, self, "LACConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str, *, lyapunov: str = "value", source: str = "thesis") -> Config:

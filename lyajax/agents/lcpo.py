@@ -36,7 +36,6 @@ linearised at theta_old as ``c + b_vec^T x <= 0`` with ``c = mean(L(s') - L(s) +
 from __future__ import annotations
 
 import dataclasses
-from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -44,6 +43,7 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import cpo, lppo
+from lyajax.hparams import hparams_type, owner, static, traced
 from lyajax.losses.gae import gae_batch
 from lyajax.losses.returns import horizon_sum
 from lyajax.types import Agent, Rollout
@@ -54,12 +54,6 @@ TARGETS = ("nstep", "value", "cost")
 ALPHA3_RULES = ("thesis", "code")
 
 
-# CPO's fields less the unused threshold (read by cpo.trust_region_update), plus the bound.
-_FIELDS = (*(f for f in cpo.Hparams._fields if f != "safety_threshold"), "alpha3_max")
-Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
-Hparams.__doc__ = """Sweepable float32 scalars (meanings as in :class:`Config`)."""
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Config(cpo.Config):
     """LCPO settings: CPO's (:class:`lyajax.agents.cpo.Config`) plus the Lyapunov ones.
@@ -68,23 +62,24 @@ class Config(cpo.Config):
     has no threshold).
     """
 
-    ALGO: ClassVar[str] = "lcpo"
-    HPARAMS: ClassVar[type] = Hparams
-
+    safety_threshold: float = static(0.0)  # unused: the decrease condition has no threshold
     lyapunov_target: str = "nstep"  # "nstep", "value" or "cost" (module docstring)
     lyapunov_horizon: int = 5  # N of the "nstep" target (code config)
     alpha3_init: float = 1e-9  # initial alpha3 (code; thesis Table 5-1 footnote)
-    alpha3_max: float = 0.2  # cap of the adaptive alpha3 (code; thesis Table 5-1 footnote)
+    alpha3_max: float = traced(0.2)  # cap of the adaptive alpha3 (code; thesis Table 5-1 footnote)
     alpha3_rule: str = "thesis"  # "thesis" (eq. 4-13) or "code" (module docstring)
 
     def __post_init__(self):
         super().__post_init__()
-        o = f"{self.ALGO}.Config"
+        o = owner(self)
         check_choice(o, "lyapunov_target", self.lyapunov_target, TARGETS)
         check_positive_int(o, "lyapunov_horizon", self.lyapunov_horizon)
         check_range(o, "alpha3_init", self.alpha3_init, 0.0, 1.0, lo_open=True)
         check_range(o, "alpha3_max", self.alpha3_max, self.alpha3_init, 10.0)
         check_choice(o, "alpha3_rule", self.alpha3_rule, ALPHA3_RULES)
+
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str = "") -> Config:

@@ -43,6 +43,7 @@ from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import ddpg as DD
+from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import lyapunov as LY
 from lyajax.types import Agent, OffPolicyBatch
 from lyajax.validation import check_choice, check_positive_int, check_range, check_widths
@@ -50,23 +51,8 @@ from lyajax.validation import check_choice, check_positive_int, check_range, che
 FAMILY = "off_policy"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_critic: jax.Array
-    lr_lyapunov: jax.Array
-    lr_lagrange: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    noise_std: jax.Array
-    alpha3: jax.Array
-    lagrange_init: jax.Array
-    lagrange_max: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(Traced):
     """LDDPG settings (module docstring; notes §1.9).
 
     Attributes:
@@ -96,19 +82,19 @@ class Config:
     lyapunov_hidden: tuple[int, ...] = (256, 256)
     head: str = "linear"
     lyapunov_features: int = 16
-    lr_actor: float = 3e-4
-    lr_critic: float = 3e-4
-    lr_lyapunov: float = 3e-4
-    lr_lagrange: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    noise_std: float = 0.1
-    alpha3: float = 0.001
-    lagrange_init: float = 1.0
-    lagrange_max: float = math.inf
+    lr_actor: float = traced(3e-4)
+    lr_critic: float = traced(3e-4)
+    lr_lyapunov: float = traced(3e-4)
+    lr_lagrange: float = traced(3e-4)
+    gamma: float = traced(0.99)
+    tau: float = traced(0.005)
+    noise_std: float = traced(0.1)
+    alpha3: float = traced(0.001)
+    lagrange_init: float = traced(1.0)
+    lagrange_max: float = traced(math.inf)
 
     def __post_init__(self):
-        o = "LDDPGConfig"
+        o = owner(self)
         DD.validate_ddpg(self, o)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
@@ -123,9 +109,8 @@ class Config:
         hi = None if math.isinf(self.lagrange_max) else self.lagrange_max
         check_range(o, "lagrange_init", self.lagrange_init, 0.0, hi)
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``action_size`` unused)."""
-        return C.float32_hparams(Hparams, self, "LDDPGConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str, *, objective: str | None = None) -> Config:

@@ -65,7 +65,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -75,6 +74,7 @@ from lyajax import nets
 from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
 from lyajax.distributions import gaussian_log_prob
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
 from lyajax.types import Agent
@@ -84,35 +84,25 @@ FAMILY = "on_policy"
 LOG_LAGRANGE = "log_lagrange_multiplier"  # params key of log lambda (lagrange_update="log_adam")
 
 
-# PPO's fields (read by ppo.make_family) plus the Lyapunov ones.
-_FIELDS = (*ppo.Hparams._fields, "lyapunov_coef", "lagrange_lr", "alpha3_max")
-Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
-Hparams.__doc__ = """Sweepable float32 scalars of LPPO (PPO's plus the Lyapunov ones)."""
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Config(ppo.Config):
     """LPPO settings: PPO's (Table 5-1, baselines) plus the Lyapunov ones below."""
 
-    ALGO: ClassVar[str] = "lppo"
-    HPARAMS: ClassVar[type] = Hparams
-
     lyapunov_target: str = "cost"  # "cost": L target b (Table 5-1); "value": GAE return of b
     lyapunov_net: str = "separate"  # own 64-64 tanh net (thesis §5-3-1) or "policy_head" (code)
-    lyapunov_coef: float = 0.5  # weight of the L loss in the joint loss (code lf_coef)
+    lyapunov_coef: float = traced(0.5)  # weight of the L loss in the joint loss (code lf_coef)
     clip_lyapunov_loss: bool = False  # PPO2-clipped L loss (code) instead of 0.5 MSE (Alg. 4)
     clip_lyapunov_ratio: bool = False  # pessimistic clip of r in the lambda term (neither source)
     lagrange_update: str = "projected"  # Alg. 4 ascent, or "log_adam" (code, notes §1.6)
     lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
-    lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
+    lagrange_lr: float = traced(0.05)  # step of the projected ascent on lambda (module docstring)
     alpha3_init: float = 1e-9  # starting alpha3 (Table 5-1 footnote)
-    alpha3_max: float = 0.8  # designed bound of eq. (4-13) (Table 5-1, Point-Circle)
+    alpha3_max: float = traced(0.8)  # designed bound of eq. (4-13) (Table 5-1, Point-Circle)
     alpha3_rule: str = "thesis"  # eq. (4-13) trigger, or "code" (notes §1.6)
     alpha3_adaptive: bool = True  # False: constant alpha3 = alpha3_max
 
-    def _validate(self) -> None:
-        super()._validate()
-        owner = f"{self.ALGO}.Config"
+    def _validate(self, owner: str) -> None:
+        super()._validate(owner)
         check_choice(owner, "lyapunov_target", self.lyapunov_target, ("cost", "value"))
         check_choice(owner, "lyapunov_net", self.lyapunov_net, ("separate", "policy_head"))
         check_choice(owner, "alpha3_rule", self.alpha3_rule, ("thesis", "code"))
@@ -124,6 +114,9 @@ class Config(ppo.Config):
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
         check_range(owner, "alpha3_init", self.alpha3_init, 0.0, 1e3, lo_open=True)
         check_range(owner, "alpha3_max", self.alpha3_max, self.alpha3_init, 1e3)
+
+
+Hparams = hparams_type(Config)
 
 
 # Table 5-1: the alpha3 bound per env (Point-Circle 0.8, the MuJoCo tasks 0.2).

@@ -54,11 +54,12 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses import sac as S
 from lyajax.types import Agent, OffPolicyBatch
-from lyajax.validation import check_choice, check_positive_int, check_widths
+from lyajax.validation import check_choice, check_positive_int
 
 FAMILY = "off_policy"
 LYAPUNOV_KINDS = ("value", "cost")
@@ -75,35 +76,8 @@ TABLE_5_2 = {
 }
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_critic: jax.Array
-    lr_lyapunov: jax.Array
-    lr_lagrange: jax.Array
-    lr_alpha: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    alpha3: jax.Array
-    target_entropy: jax.Array
-    alpha_init: jax.Array
-    lagrange_init: jax.Array
-    lagrange_min: jax.Array
-    lagrange_max: jax.Array
-
-
-def _check_common(o: str, cfg: Any, lr_fields: tuple[str, ...]) -> None:
-    """Validation shared by the LSAC and SSAC configs (same field names)."""
-    check_choice(o, "activation", cfg.activation, ("tanh", "relu", "elu"))
-    C.check_learning(o, cfg, lr_fields)
-    C.check_temperature(o, cfg, multiplier=True)
-    for f in ("actor_hidden", "critic_hidden", "safety_hidden"):
-        check_widths(o, f, getattr(cfg, f))
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(C.SafeSACConfig):
     """LSAC settings (defaults: Table 5-2 CartPole column, §5-3-2, notes §1.4).
 
     Attributes:
@@ -133,37 +107,19 @@ class Config:
     lyapunov: str = "value"
     head: str = "linear"
     lyapunov_features: int = 16
-    activation: str = "tanh"
-    actor_hidden: tuple[int, ...] = (256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256)
-    safety_hidden: tuple[int, ...] = (256, 256)
-    lr_actor: float = 1e-4
-    lr_critic: float = 3e-4
-    lr_lyapunov: float = 3e-4
-    lr_lagrange: float = 1e-4
-    lr_alpha: float = 1e-4
-    decay_lagrange_lr: bool = True
-    gamma: float = 0.99
-    tau: float = 0.005
-    alpha3: float = 0.8
+    lr_lyapunov: float = traced(3e-4)
+    alpha3: float = traced(0.8)
     target_entropy: float | None = -1.0
-    alpha_init: float = 1.0
-    lagrange_init: float = 1.0
-    lagrange_min: float = 0.0
-    lagrange_max: float = 50.0
 
-    def __post_init__(self):
-        o = "LSACConfig"
+    def _validate(self, o: str) -> None:
+        super()._validate(o)
         check_choice(o, "lyapunov", self.lyapunov, LYAPUNOV_KINDS)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
-        lrs = ("lr_actor", "lr_critic", "lr_lyapunov", "lr_lagrange", "lr_alpha")
-        _check_common(o, self, lrs)
         C.check_alpha3(o, self.alpha3, self.lyapunov)
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        return C.float32_hparams(Hparams, self, "LSACConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str, *, source: str = "thesis") -> Config:
@@ -215,14 +171,16 @@ class SafeSACState(NamedTuple):
     hparams: Any
 
 
-def init_state(key, obs_size, action_size, cfg, hp, tx) -> SafeSACState:
-    """Fresh LSAC/SSAC state (shared): networks, targets = copies, log alpha/lambda."""
+def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int) -> SafeSACState:
+    """Fresh LSAC/SSAC state (shared): networks, targets = copies, log alpha/lambda.
+
+    The safety critic has the output ``head`` with ``features`` squared units
+    (:func:`lyajax.agents.common.lyapunov_init`): LSAC's L_c its config's, SSAC's Q_c linear.
+    """
     k_a, k_q, k_l = jax.random.split(key, 3)
     actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
     critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden)
-    safety = C.lyapunov_init(
-        k_l, obs_size, action_size, cfg.safety_hidden, cfg.head, cfg.lyapunov_features
-    )
+    safety = C.lyapunov_init(k_l, obs_size, action_size, cfg.safety_hidden, head, features)
     log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return SafeSACState(
         actor, critic, safety, actor, critic, safety, log_alpha, log_lag,
@@ -333,7 +291,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
 
     def init(key, hparams: Hparams | None = None) -> SafeSACState:
         hp = cfg.hparams(action_size) if hparams is None else hparams
-        return init_state(key, obs_size, action_size, cfg, hp, tx)
+        return init_state(key, obs_size, action_size, cfg, hp, tx, cfg.head, cfg.lyapunov_features)
 
     def update(key, st: SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(params_of(st))

@@ -24,15 +24,15 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from lyajax import nets, optim
 from lyajax.agents import onpolicy_common as common
-from lyajax.agents.common import float32_hparams
 from lyajax.distributions import gaussian_entropy, gaussian_log_prob
+from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
 from lyajax.types import Agent
@@ -41,34 +41,20 @@ from lyajax.validation import check_choice, check_positive_int, check_range, che
 FAMILY = "on_policy"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars of PPO (vmappable)."""
-
-    learning_rate: jax.Array
-    clip_eps: jax.Array
-    gamma: jax.Array
-    gae_lambda: jax.Array
-    ent_coef: jax.Array
-    vf_coef: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(Traced):
     """PPO settings; defaults = Table 5-1 (Point-Circle) and baselines PPO2 (notes §1.6)."""
-
-    ALGO: ClassVar[str] = "ppo"
-    HPARAMS: ClassVar[type] = Hparams  # what :meth:`hparams` returns (extended by LPPO/SPPO)
 
     hidden: tuple = (64, 64)  # hidden widths of policy and value nets (thesis §5-3-1)
     activation: str = "tanh"  # hidden activation (thesis §5-3-1)
     num_epochs: int = 10  # SGD epochs per rollout (baselines noptepochs)
     num_minibatches: int = 32  # minibatches per epoch; must divide T*N (Table 5-1)
-    learning_rate: float = 3e-4  # Adam step size (Table 5-1)
-    clip_eps: float = 0.2  # clip range delta of eq. (4-11), in (0, 1) (baselines)
-    gamma: float = 0.99  # discount (Table 5-1)
-    gae_lambda: float = 0.95  # GAE parameter (Table 5-1)
-    ent_coef: float = 0.0  # entropy bonus (Table 5-1)
-    vf_coef: float = 0.5  # value-loss weight in the joint loss (baselines)
+    learning_rate: float = traced(3e-4)  # Adam step size (Table 5-1)
+    clip_eps: float = traced(0.2)  # clip range delta of eq. (4-11), in (0, 1) (baselines)
+    gamma: float = traced(0.99)  # discount (Table 5-1)
+    gae_lambda: float = traced(0.95)  # GAE parameter (Table 5-1)
+    ent_coef: float = traced(0.0)  # entropy bonus (Table 5-1)
+    vf_coef: float = traced(0.5)  # value-loss weight in the joint loss (baselines)
     max_grad_norm: float = 0.5  # global-norm gradient clip; 0 = off (baselines)
     adam_eps: float = 1e-5  # Adam epsilon (baselines)
     clip_value_loss: bool = True  # PPO2 clipped value loss (False: thesis Alg. 4 plain MSE)
@@ -77,10 +63,9 @@ class Config:
     init_log_std: float = 0.0  # initial state-independent log-std (baselines)
 
     def __post_init__(self):
-        self._validate()
+        self._validate(owner(self))
 
-    def _validate(self) -> None:
-        owner = f"{self.ALGO}.Config"
+    def _validate(self, owner: str) -> None:
         check_widths(owner, "hidden", self.hidden)
         check_choice(owner, "activation", self.activation, tuple(nets.ACTIVATIONS))
         check_positive_int(owner, "num_epochs", self.num_epochs)
@@ -95,9 +80,8 @@ class Config:
         check_range(owner, "adam_eps", self.adam_eps, 0.0, lo_open=True)
         check_range(owner, "init_log_std", self.init_log_std, -20.0, 2.0)
 
-    def hparams(self) -> Hparams:
-        """The ``HPARAMS`` fields of this config as float32 scalars (vmappable)."""
-        return float32_hparams(self.HPARAMS, self)
+
+Hparams = hparams_type(Config)
 
 
 # Table 5-1 per env (minibatch count, learning rate, entropy); other envs: baselines.
@@ -295,7 +279,7 @@ def _check_batch(config: Config, rollout: Any) -> int:
     size = t_len * n
     if size % config.num_minibatches:
         raise ValueError(
-            f"{config.ALGO}.Config.num_minibatches = {config.num_minibatches} does not divide "
+            f"{owner(config)}.num_minibatches = {config.num_minibatches} does not divide "
             f"the rollout batch T*N = {size} (unroll_length {t_len} x num_envs {n}); "
             "allowed: a divisor of T*N"
         )

@@ -30,28 +30,17 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import sac as S
 from lyajax.types import Agent, OffPolicyBatch
-from lyajax.validation import check_choice, check_widths
+from lyajax.validation import check_choice
 
 FAMILY = "off_policy"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_critic: jax.Array
-    lr_alpha: jax.Array
-    gamma: jax.Array
-    tau: jax.Array
-    target_entropy: jax.Array
-    alpha_init: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(C.SACFamilyConfig):
     """SAC settings (defaults: [27] as cited by thesis §5-6-1; see module docstring).
 
     Attributes:
@@ -71,24 +60,15 @@ class Config:
     hidden: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     lr_actor: float = 3e-4
-    lr_critic: float = 3e-4
+    lr_critic: float = traced(3e-4)
     lr_alpha: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    target_entropy: float | None = None
-    alpha_init: float = 1.0
 
-    def __post_init__(self):
-        o = "SACConfig"
+    def _validate(self, o: str) -> None:
+        super()._validate(o)
         check_choice(o, "objective", self.objective, S.OBJECTIVES)
-        check_choice(o, "activation", self.activation, ("relu", "tanh", "elu"))
-        C.check_learning(o, self, ("lr_actor", "lr_critic", "lr_alpha"))
-        C.check_temperature(o, self, multiplier=False)
-        check_widths(o, "hidden", self.hidden)
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        return C.float32_hparams(Hparams, self, "SACConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str, *, source: str = "thesis", objective: str | None = None):

@@ -23,7 +23,6 @@ is maximised, the safety term is a cost) and ascended over ``lambda >= 0``.
 from __future__ import annotations
 
 import dataclasses
-from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -32,6 +31,7 @@ from lyajax import metrics as M
 from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
 from lyajax.distributions import gaussian_log_prob
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
 from lyajax.types import Agent
@@ -40,30 +40,23 @@ from lyajax.validation import check_range
 FAMILY = "on_policy"
 
 
-# PPO's fields (read by ppo.make_family) plus the multiplier ones.
-_FIELDS = (*ppo.Hparams._fields, "lagrange_lr", "safety_threshold")
-Hparams = NamedTuple("Hparams", [(f, jax.Array) for f in _FIELDS])
-Hparams.__doc__ = """Sweepable float32 scalars of SPPO (PPO's plus the multiplier ones)."""
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Config(ppo.Config):
     """SPPO settings: PPO's plus the Lagrangian ones."""
 
-    ALGO: ClassVar[str] = "sppo"
-    HPARAMS: ClassVar[type] = Hparams
-
     lagrange_init: float = 1.0  # initial lambda >= 0 (code lambda_0)
-    lagrange_lr: float = 0.05  # step of the projected ascent on lambda (module docstring)
-    safety_threshold: float = 0.0  # d_bar of eq. (4-16) (thesis §3-1, code d_0)
+    lagrange_lr: float = traced(0.05)  # step of the projected ascent on lambda (module docstring)
+    safety_threshold: float = traced(0.0)  # d_bar of eq. (4-16) (thesis §3-1, code d_0)
     clip_safety_surrogate: bool = False  # code: max(r A_c, clip(r) A_c); thesis: r A_c
 
-    def _validate(self) -> None:
-        super()._validate()
-        owner = f"{self.ALGO}.Config"
+    def _validate(self, owner: str) -> None:
+        super()._validate(owner)
         check_range(owner, "lagrange_init", self.lagrange_init, 0.0)
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
         check_range(owner, "safety_threshold", self.safety_threshold, 0.0)
+
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str) -> Config:

@@ -30,7 +30,6 @@ Choices (thesis default vs code, DESIGN.md §2):
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -39,6 +38,7 @@ from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import lsac as LS
+from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
 from lyajax.losses import lyapunov as LY
 from lyajax.losses.returns import td_target
@@ -50,27 +50,8 @@ SAFETY_COST_LOSS = "train/safety_critic_loss"
 SAFETY_VALUE = "train/safety_value"
 
 
-class Hparams(NamedTuple):
-    """Sweepable float32 scalars (DESIGN.md §4)."""
-
-    lr_actor: jax.Array
-    lr_critic: jax.Array
-    lr_safety: jax.Array
-    lr_lagrange: jax.Array
-    lr_alpha: jax.Array
-    gamma: jax.Array
-    safety_gamma: jax.Array
-    tau: jax.Array
-    threshold: jax.Array
-    target_entropy: jax.Array
-    alpha_init: jax.Array
-    lagrange_init: jax.Array
-    lagrange_min: jax.Array
-    lagrange_max: jax.Array
-
-
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Config:
+class Config(C.SafeSACConfig):
     """SSAC settings (module docstring; defaults: Table 5-2 CartPole column, notes §1.5).
 
     Attributes:
@@ -95,39 +76,18 @@ class Config:
         lagrange_max: upper clip of lambda (code: 50).
     """
 
-    activation: str = "tanh"
-    actor_hidden: tuple[int, ...] = (256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256)
-    safety_hidden: tuple[int, ...] = (256, 256)
-    lr_actor: float = 1e-4
-    lr_critic: float = 3e-4
-    lr_safety: float = 3e-4
-    lr_lagrange: float = 1e-4
-    lr_alpha: float = 1e-4
-    decay_lagrange_lr: bool = True
-    gamma: float = 0.99
-    safety_gamma: float = 0.5
-    tau: float = 0.005
-    threshold: float = 0.0
+    lr_safety: float = traced(3e-4)
+    safety_gamma: float = traced(0.5)
+    threshold: float = traced(0.0)
     target_entropy: float | None = -1.0
-    alpha_init: float = 1.0
-    lagrange_init: float = 1.0
-    lagrange_min: float = 0.0
-    lagrange_max: float = 50.0
 
-    head = "linear"  # Q_c has a linear output (class constant, read by lsac.init_state)
-    lyapunov_features = 1
-
-    def __post_init__(self):
-        o = "SSACConfig"
-        lrs = ("lr_actor", "lr_critic", "lr_safety", "lr_lagrange", "lr_alpha")
-        LS._check_common(o, self, lrs)
+    def _validate(self, o: str) -> None:
+        super()._validate(o)
         check_range(o, "safety_gamma", self.safety_gamma, 0.0, 1.0, hi_open=True)
         check_range(o, "threshold", self.threshold, 0.0, None)
 
-    def hparams(self, action_size: int | None = None) -> Hparams:
-        """The sweepable part as float32 scalars (``target_entropy=None`` -> -action_size)."""
-        return C.float32_hparams(Hparams, self, "SSACConfig", action_size)
+
+Hparams = hparams_type(Config)
 
 
 def default_config(env_name: str, *, source: str = "thesis") -> Config:
@@ -197,7 +157,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
 
     def init(key, hparams: Hparams | None = None) -> LS.SafeSACState:
         hp = cfg.hparams(action_size) if hparams is None else hparams
-        return LS.init_state(key, obs_size, action_size, cfg, hp, tx)
+        return LS.init_state(key, obs_size, action_size, cfg, hp, tx, "linear", 1)
 
     def update(key, st: LS.SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(

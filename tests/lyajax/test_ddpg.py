@@ -175,13 +175,13 @@ def test_lddpg_trains_through_the_trainer_with_finite_metrics():
 
 
 def test_config_validation():
-    with pytest.raises(ValueError, match=r"DDPGConfig.noise_std = -0.1"):
+    with pytest.raises(ValueError, match=r"ddpg\.Config\.noise_std = -0.1"):
         ddpg.Config(noise_std=-0.1)
-    with pytest.raises(ValueError, match="DDPGConfig.objective = 'x'"):
+    with pytest.raises(ValueError, match=r"ddpg\.Config\.objective = 'x'"):
         ddpg.Config(objective="x")
-    with pytest.raises(ValueError, match=r"LDDPGConfig.lagrange_max = 0"):
+    with pytest.raises(ValueError, match=r"lddpg\.Config\.lagrange_max = 0"):
         lddpg.Config(lagrange_max=0.0)
-    with pytest.raises(ValueError, match=r"LDDPGConfig.lr_lagrange = 2"):
+    with pytest.raises(ValueError, match=r"lddpg\.Config\.lr_lagrange = 2"):
         lddpg.Config(lr_lagrange=2.0)
     assert ddpg.default_config("cartpole-safe").objective == "reward"
     assert ddpg.default_config("cartpole-cost", source="han").noise_std == 1.0

@@ -199,15 +199,15 @@ def test_probe_constant_safety_cost_gives_b_over_one_minus_gamma():
 
 
 def test_config_validation_names_field_value_and_range():
-    with pytest.raises(ValueError, match=r"LSACConfig.alpha3 = 1.0 .*\[0, 1\)"):
+    with pytest.raises(ValueError, match=r"lsac\.Config\.alpha3 = 1.0 .*\[0, 1\)"):
         lsac.Config(lyapunov="cost", alpha3=1.0)
-    with pytest.raises(ValueError, match=r"LSACConfig.lr_actor = -0.1"):
+    with pytest.raises(ValueError, match=r"lsac\.Config\.lr_actor = -0.1"):
         lsac.Config(lr_actor=-0.1)
-    with pytest.raises(ValueError, match=r"LSACConfig.lagrange_init = 60"):
+    with pytest.raises(ValueError, match=r"lsac\.Config\.lagrange_init = 60"):
         lsac.Config(lagrange_init=60.0)
-    with pytest.raises(ValueError, match="LSACConfig.lyapunov = 'horizon'"):
+    with pytest.raises(ValueError, match=r"lsac\.Config\.lyapunov = 'horizon'"):
         lsac.Config(lyapunov="horizon")
-    with pytest.raises(ValueError, match="LSACConfig.safety_hidden"):
+    with pytest.raises(ValueError, match=r"lsac\.Config\.safety_hidden"):
         lsac.Config(safety_hidden=())
 
 

@@ -231,11 +231,11 @@ def test_bad_config_rejected(kw, match):
 
 
 def test_bad_agent_config_rejected():
-    with pytest.raises(ValueError, match=r"LACConfig.lr_actor = -0.001 .*\[0, 1\]"):
+    with pytest.raises(ValueError, match=r"lac\.Config\.lr_actor = -0.001 .*\[0, 1\]"):
         lac.Config(lr_actor=-1e-3)
-    with pytest.raises(ValueError, match=r"LACConfig.alpha3 = 1.0 .*\[0, 1\)"):
+    with pytest.raises(ValueError, match=r"lac\.Config\.alpha3 = 1.0 .*\[0, 1\)"):
         lac.Config(lyapunov="cost", alpha3=1.0)
-    with pytest.raises(ValueError, match=r"SACConfig.objective = 'profit'"):
+    with pytest.raises(ValueError, match=r"sac\.Config\.objective = 'profit'"):
         sac.Config(objective="profit")
     with pytest.raises(ValueError, match="OffPolicyConfig"):
         make_train(ConstCostEnv(), (), lac.make(2, 1, TINY_LAC), dict(num_envs=1))

@@ -97,9 +97,9 @@ def test_default_configs():
     assert sac.default_config("cartpole-safe").objective == "reward"
     code = sac.default_config("cartpole-cost", source="code")
     assert code.lr_actor == 1e-4 and code.gamma == 0.995
-    with pytest.raises(ValueError, match=r"SACConfig.gamma = 1.0 .*\[0, 1\)"):
+    with pytest.raises(ValueError, match=r"sac\.Config\.gamma = 1.0 .*\[0, 1\)"):
         sac.Config(gamma=1.0)
-    with pytest.raises(ValueError, match=r"SACConfig.lr_critic = -1"):
+    with pytest.raises(ValueError, match=r"sac\.Config\.lr_critic = -1"):
         sac.Config(lr_critic=-1)
 
 

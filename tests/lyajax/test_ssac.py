@@ -126,11 +126,11 @@ def test_probe_safety_critic_gives_b_over_one_minus_gamma_s():
 
 
 def test_config_validation_and_defaults():
-    with pytest.raises(ValueError, match=r"SSACConfig.safety_gamma = 1.0 .*\[0, 1\)"):
+    with pytest.raises(ValueError, match=r"ssac\.Config\.safety_gamma = 1.0 .*\[0, 1\)"):
         ssac.Config(safety_gamma=1.0)
-    with pytest.raises(ValueError, match=r"SSACConfig.threshold = -1"):
+    with pytest.raises(ValueError, match=r"ssac\.Config\.threshold = -1"):
         ssac.Config(threshold=-1.0)
-    with pytest.raises(ValueError, match=r"SSACConfig.lagrange_max = 0"):
+    with pytest.raises(ValueError, match=r"ssac\.Config\.lagrange_max = 0"):
         ssac.Config(lagrange_max=0.0)
     assert ssac.default_config("cartpole-safe").threshold == 0.0  # thesis §3-1
     assert ssac.default_config("cartpole-safe", source="code").threshold == 0.5
