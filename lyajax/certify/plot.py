@@ -62,7 +62,7 @@ def plot_certificate(path: Path, record: dict, arrays: dict, episodes: int = 10)
             s=12,
             marker="x",
             c="k",
-            label="search maxima",
+            label="search maxima (projected)",
         )
         ax.scatter(
             found[bad, dims[0]], found[bad, dims[1]], s=18, marker="x", c="red", label="violating"
