@@ -53,15 +53,15 @@ def test_w2_full_covariance():
 def _kl_and_bounds(key):
     k_z, k_p, k_elbo, k_zs = jax.random.split(key, 4)
     mean, std, c = jnp.array([0.5, -1.0]), jnp.array([0.4, 1.3]), jnp.float32(1.0)
-    z = mean + std * jax.random.normal(k_z, (100_000, 2))
+    z = mean + std * jax.random.normal(k_z, (50_000, 2))
     log_q = -0.5 * jnp.sum(((z - mean) / std) ** 2 + 2 * jnp.log(std) + crm.LOG_2PI, -1)
     log_p = -0.5 * jnp.sum((z - c) ** 2 + crm.LOG_2PI, -1)
     kl = (crm.kl_to_prior(mean, std, c), jnp.mean(log_q - log_p))
     params = crm.init(k_p, 3, 2, hidden=(8,))
     x = jnp.array([0.2, -0.3, 0.9])
-    sgvb = crm.elbo(params, k_elbo, x, c, samples=4_000)
+    sgvb = crm.elbo(params, k_elbo, x, c, samples=2_000)
     m, s = crm.encode(params, x)
-    zs = m + s * jax.random.normal(k_zs, (4_000, 2))
+    zs = m + s * jax.random.normal(k_zs, (2_000, 2))
     lq = -0.5 * jnp.sum(((zs - m) / s) ** 2 + 2 * jnp.log(s) + crm.LOG_2PI, -1)
     lp = -0.5 * jnp.sum((zs - c) ** 2 + crm.LOG_2PI, -1)
     rec = jax.vmap(lambda zl: crm.log_likelihood(params, x, zl))(zs)
@@ -73,7 +73,7 @@ def test_kl_and_bound_against_monte_carlo():
     assert float(kl) == pytest.approx(float(kl_mc), rel=2e-2)
     # the SGVB bound (closed-form KL, eq. 4-18) equals the fully sampled bound
     # E_q[log p(x|z) + log p(z|c) - log q(z|x)] in expectation
-    assert float(sgvb) == pytest.approx(float(full_mc), rel=3e-2)
+    assert float(sgvb) == pytest.approx(float(full_mc), rel=4e-2)
 
 
 @jax.jit

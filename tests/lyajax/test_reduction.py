@@ -3,12 +3,15 @@ and the agent wrapper on a DDPG update."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from lyajax import reduction as R
+from lyajax.types import Agent
 
 W = np.array([[3.0, 0.0], [4.0, 0.5]], np.float32)  # columns: norms 5, 0.5; rows: 3, sqrt(16.25)
 
@@ -47,38 +50,65 @@ def test_lambda_zero_is_the_identity_and_compresses_nothing():
     sizes = [4, 32, 32, 16, 1]
     actor = [{"w": rng.normal(0, 0.3, (i, o)).astype(np.float32), "b": np.zeros(o, np.float32)}
              for i, o in zip(sizes[:-1], sizes[1:], strict=True)]  # fmt: skip
-    same = R.prox_group_lasso(actor, 0.0, 0.0, step=1e-3)
+    prox = jax.jit(R.prox_group_lasso)
+    same = prox(actor, 0.0, 0.0, 1e-3)
     for a, b in zip(actor, same, strict=True):
         np.testing.assert_array_equal(a["w"], b["w"])
     assert all(float(c) == 0.0 for c in R.compression(same))
     assert R.middle_layers(len(actor)) == (1, 2)
-    big = R.prox_group_lasso(actor, 1e3, 0.0, step=1.0)  # every column shrunk to zero
+    big = prox(actor, 1e3, 0.0, 1.0)  # every column shrunk to zero
     assert [float(c) for c in R.compression(big)] == [0.0, 1.0, 1.0, 0.0]
 
 
-def test_wrapper_on_ddpg_update_vmaps_over_penalties():
-    from lyajax.agents import ddpg
-    from lyajax.types import OffPolicyBatch, Transition
+class _Hp(NamedTuple):
+    lr_actor: jax.Array
 
-    cfg = ddpg.Config(actor_hidden=(16, 16, 8), critic_hidden=(16,), lr_actor=0.05)
-    agent = R.with_group_lasso(ddpg.make(4, 1, cfg), (0.0, 0.0))
-    sizes = {"obs": (8, 4), "action": (8, 1), "next_obs": (8, 4)}
-    keys = jax.random.split(jax.random.key(1), len(Transition._fields))
-    tr = Transition(*(jax.random.normal(k, sizes.get(f, (8,)))
-                      for k, f in zip(keys, Transition._fields, strict=True)))  # fmt: skip
-    batch = OffPolicyBatch(tr, tr, jnp.zeros((), bool), None)
-    lam = jnp.array([[0.0, 0.0], [20.0, 0.0]])  # step 0.05: columns of norm < 1 -> 0
+
+class _State(NamedTuple):
+    actor: list
+    hparams: _Hp
+
+
+def _toy_agent():
+    """An agent whose update only counts (the wrapper's logic does not depend on DDPG's)."""
+    rng = np.random.default_rng(0)
+    sizes = [4, 16, 16, 8, 1]
+    weights = [rng.normal(0, 0.3, (i, o)).astype(np.float32)
+               for i, o in zip(sizes[:-1], sizes[1:], strict=True)]  # fmt: skip
+
+    def init(key, hparams=None):
+        actor = [{"w": jnp.asarray(w), "b": jnp.zeros(w.shape[1])} for w in weights]
+        return _State(actor, _Hp(jnp.float32(0.05)))
+
+    def act(key, st, obs, deterministic=False):
+        return jnp.tanh(obs @ st.actor[0]["w"] @ st.actor[1]["w"])[:1], {}
+
+    def update(key, st, batch, lr_scale=1.0):
+        return st, {"train/actor_loss": jnp.float32(0.0)}
+
+    return Agent(init=init, act=act, update=update)
+
+
+def test_wrapper_applies_the_prox_per_update_and_vmaps_over_penalties():
+    agent = R.with_group_lasso(_toy_agent(), (0.0, 0.0))
+    lam = jnp.array([[0.0, 0.0], [40.0, 0.0]])  # step 0.05 x 0.5: column threshold 1.0
 
     @jax.jit
     def two_updates(key):
         st = agent.init(key)
         sts = jax.vmap(lambda lm: st._replace(lambdas=lm))(lam)
-        return jax.vmap(lambda s: agent.update(key, s, batch))(sts)
+        return st, jax.vmap(lambda s: agent.update(key, s, None, 0.5))(sts)
 
-    st, metrics = two_updates(jax.random.key(0))
+    st0, (st, metrics) = two_updates(jax.random.key(0))
     comp = np.asarray(metrics["train/actor_compression"])
     assert comp[0] == 0.0 and comp[1] > 0.0
+    assert "train/actor_loss" in metrics  # the inner metrics are kept
+    # the same as one prox step with the actor's lr x lr_scale, by hand
+    expect = R.prox_group_lasso(st0.actor, 40.0, 0.0, 0.05 * 0.5)
+    for i in (1, 2):
+        np.testing.assert_allclose(st.inner.actor[i]["w"][1], expect[i]["w"], rtol=1e-6)
+        np.testing.assert_array_equal(st.inner.actor[i]["w"][0], st0.actor[i]["w"])
     middle = [np.asarray(st.inner.actor[i]["w"][1]) for i in (1, 2)]
     assert comp[1] == pytest.approx(sum((m == 0).sum() for m in middle) / (16 * 16 + 16 * 8))
-    action = agent.act(None, jax.tree.map(lambda x: x[1], st), jnp.zeros(4), True)[0]
-    assert action.shape == (1,) and bool(jnp.all(jnp.abs(action) <= 1))
+    action = agent.act(None, jax.tree.map(lambda x: x[1], st), jnp.ones(4), True)[0]
+    assert action.shape == (1,)
