@@ -121,8 +121,7 @@ def plot(path: Path, actors: list) -> Path:
     for v, (ax, title) in enumerate(zip(axes, ("uncompressed", "group lasso"), strict=True)):
         w = np.abs(actors[3]["w"][v, 0])
         masked = np.ma.masked_where(w == 0.0, w)
-        cmap = plt.get_cmap("viridis").copy()
-        cmap.set_bad("white")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="white")
         im = ax.imshow(masked, cmap=cmap, aspect="auto", interpolation="nearest")
         ax.set(title=f"{title}: |W| of layer 4 ({w.shape[0]}x{w.shape[1]}), "
                f"{100 * np.mean(w == 0):.1f}% zero", xlabel="unit j (column)",
