@@ -20,7 +20,8 @@ docs/pong.md), not a transcription of the cartridge:
   frames only (RAM[51] changes every second frame). Fitted: speed 5.7, a = 0.76 (mean error
   about 1 px over 3000 random-action frames).
 * CPU paddle: 2 px per frame towards the ball's y (towards 0 between points), resting when
-  ``frame % 8 == 1``; at a serve it is placed 1 px below the ball (measured).
+  ``frame % 8 == 1``; at a serve it is placed 1 px from the ball on the side it moves to
+  (measured for down serves; up serves are 1 px above or below in the ALE).
 * Ball: 1 px per frame in x; walls at ``ball_y < 46`` and ``> 205``; a paddle hit sets dy from
   where the ball touches (:func:`bounce_dy`, 4-px sections, -2..2).
 * Serve: 59 frames after power-on and 63 after a point, from (128, 128), towards the CPU first
@@ -187,7 +188,7 @@ def _serve(g: PongGame) -> PongGame:
         ball_y=jnp.where(serve, y0, g.ball_y),
         ball_dx=jnp.where(serve, g.serve_dx, g.ball_dx),
         ball_dy=jnp.where(serve, g.serve_dy, g.ball_dy),
-        cpu_y=jnp.where(serve, y0 + 1, g.cpu_y),
+        cpu_y=jnp.where(serve, y0 + g.serve_dy, g.cpu_y),
     )
 
 

@@ -29,6 +29,8 @@ RAM = {
     "agent_score": 14,
     "cpu_score": 13,
     "serve_timer": 11,
+    "ball_dy": 56,  # signed byte, + = down
+    "ball_dx": 58,  # signed byte, + = towards the CPU (left): dx = -RAM[58]
     "controller": 60,
 }
 FIELDS = ("paddle_y", "cpu_y", "ball_x", "ball_y", "agent_score", "cpu_score")
@@ -59,6 +61,9 @@ def ale_trace(actions: np.ndarray) -> tuple[dict, np.ndarray]:
     env.close()
     rams = np.array(rams)
     out = {f: rams[:, RAM[f]] for f in (*FIELDS, "serve_timer")}
+    signed = lambda v: np.where(v > 127, v - 256, v)  # noqa: E731
+    out["ball_dy"] = signed(rams[:, RAM["ball_dy"]])
+    out["ball_dx"] = -signed(rams[:, RAM["ball_dx"]])
     out["in_play"] = rams[:, RAM["ball_y"]] > 0
     return out, np.array(greys, np.uint8)
 
@@ -118,11 +123,64 @@ def compare(actions: np.ndarray, params=None) -> dict:
     return stats
 
 
+def one_step(actions: np.ndarray, params=None) -> dict:
+    """Rules alone: from the ALE's RAM state of every frame, one JAX frame vs the ALE's next.
+
+    The JAX game is set to the ALE's positions, velocities, scores and frame count (its paddle
+    controller to the ALE's paddle), stepped once with the same action, and its ball and CPU
+    paddle compared with the ALE's next RAM. Frames where a ball is served or a point is
+    scored in either game are left out (the serve timer and the ALE's one-frame delay of the
+    point are not set from RAM).
+
+    Returns:
+        ``{"ball": fraction of frames with the next ball position exact, "cpu_y": the same for
+        the CPU paddle, "num_frames": frames compared}``.
+    """
+    from envs_jax.pong.env import Pong
+
+    params = Pong().default_params() if params is None else params
+    ale, _ = ale_trace(actions)
+    n = len(actions) - 1
+    i32 = lambda k: jnp.asarray(ale[k][:n], jnp.int32)  # noqa: E731
+    games = G.PongGame(
+        frame=jnp.arange(1, n + 1, dtype=jnp.int32),
+        knob=jnp.asarray(ale["paddle_y"][:n], jnp.float32),
+        filt=jnp.asarray(ale["paddle_y"][:n], jnp.float32),
+        paddle_y=i32("paddle_y"),
+        cpu_y=i32("cpu_y"),
+        ball_x=i32("ball_x"),
+        ball_y=i32("ball_y"),
+        ball_dx=i32("ball_dx"),
+        ball_dy=i32("ball_dy"),
+        in_play=jnp.asarray(ale["in_play"][:n]),
+        serve_timer=jnp.full((n,), 100, jnp.int32),
+        serve_dx=jnp.ones((n,), jnp.int32),
+        serve_dy=jnp.ones((n,), jnp.int32),
+        agent_score=i32("agent_score"),
+        cpu_score=i32("cpu_score"),
+    )
+    keys = jax.random.split(jax.random.key(0), n)
+    step = jax.jit(jax.vmap(lambda k, g, a: G.frame_step(k, g, a, params)[0]))
+    nxt = step(keys, games, jnp.asarray(actions[1 : n + 1], jnp.int32))
+    keep = ale["in_play"][:n] & ale["in_play"][1 : n + 1] & np.asarray(nxt.in_play)
+    ball = (np.asarray(nxt.ball_x) == ale["ball_x"][1:]) & (
+        np.asarray(nxt.ball_y) == ale["ball_y"][1:]
+    )
+    cpu = np.asarray(nxt.cpu_y) == ale["cpu_y"][1:]
+    return {
+        "ball": float(ball[keep].mean()),
+        "cpu_y": float(cpu[keep].mean()),
+        "num_frames": int(keep.sum()),
+    }
+
+
 def main(argv: list[str]) -> None:
     num_frames = int(argv[0]) if argv else 400
     seed = int(argv[1]) if len(argv) > 1 else 0
-    for k, v in compare(random_actions(num_frames, seed)).items():
+    actions = random_actions(num_frames, seed)
+    for k, v in compare(actions).items():
         print(k, v)
+    print("one_step", one_step(actions))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ come from the ALE's RAM (``envs_jax.pong.parity.RAM``), frames from its grey scr
 same preprocessing. Thresholds are set from the agreement measured on 2026-12-16 (docs/pong.md)
 with a small margin: over the first 400 frames the ball, CPU paddle and scores match exactly
 and the agent paddle within the fitted controller model's error (mean about 1 px, max 4 px).
+Teacher-forced from the ALE's state, the JAX rules predict its next frame (ball, CPU) exactly.
 The heavy test plays 3000 frames, where one paddle-model error of 1-2 px at a hit changes the
 rally and the games drift apart (what it asserts is what stays close: paddle and pixels).
 """
@@ -29,6 +30,14 @@ def test_first_400_frames_match_ale():
     assert stats["paddle_y"]["mean_abs"] <= 1.5 and stats["paddle_y"]["max_abs"] <= 6
     assert stats["frames"]["mean_abs"] <= 0.1 and stats["frames"]["equal"] >= 0.99
     assert stats["in_play_agree"] >= 0.98  # the ALE keeps the ball's y one frame after a point
+
+
+def test_rules_given_the_ale_state_predict_its_next_frame():
+    """Teacher-forced: set from the ALE's RAM every frame, one JAX frame lands on the ALE's next
+    ball position and CPU paddle (measured 2026-12-16: 99.9-100 % of 1800-8600 frames)."""
+    stats = P.one_step(P.random_actions(1200, seed=1))
+    assert stats["num_frames"] >= 500  # 693 measured: frames with a ball in play
+    assert stats["ball"] >= 0.99 and stats["cpu_y"] >= 0.99, stats
 
 
 def test_paddle_filter_on_ale_frames_gives_the_ram_safety_cost():
