@@ -83,6 +83,9 @@ def certify_policy(
             raise ValueError(f"{name} = {v}: must be >= 1")
     if not (np.isfinite(eta) and eta >= 0):
         raise ValueError(f"eta = {eta}: must be a finite number >= 0")
+    if adversarial:  # refuse an env that cannot be searched before the rollouts
+        shape = jax.eval_shape(lambda k: env.reset(k, params), jax.random.key(0))
+        search.check_searchable(env_name, shape)
     horizon = int(env.max_steps)
     base = jax.random.key(eval_seed)
     seed_keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(np.asarray(seeds, np.uint32))
@@ -184,7 +187,6 @@ def _adversarial(
 ):
     """Boxes of visited states, start points (worst visited + uniform), search and map."""
     template = jax.vmap(lambda k: samples.EP.episode_start(env, params, k)[0])(seed_keys)
-    search.check_searchable(env_name, jax.tree.map(lambda x: x[0], template))
     alive = steps.alive
     obs = steps.obs
     lo = np.stack([o[a].min(0) for o, a in zip(obs, alive, strict=True)])

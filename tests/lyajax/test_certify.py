@@ -118,3 +118,15 @@ def test_nan_critic_and_unsupported_algorithm_are_named():
         stats.seed_statistics("mss", nan, ok, ok, ok, ok, alpha3=0.5, gamma=0.9)
     with pytest.raises(ValueError, match="'sac' has no Lyapunov critic.*supported: lac, lsac"):
         check_supported("sac")
+
+
+def test_env_without_observable_state_is_refused_before_rollouts():
+    class Hidden(Linear):
+        def reset(self, key, params):
+            s = jax.random.uniform(key, (2,), jnp.float32, -1.0, 1.0)
+            return make_state(s, {"s": s})
+
+    with pytest.raises(ValueError, match="hidden: its simulator state is not its observation"):
+        certify_policy(Hidden(), (), act, {"h": jnp.zeros(1)}, [0], SPEC, env_name="hidden")
+    with pytest.raises(ValueError, match="--episodes 0: must be >= 1"):
+        certify_policy(Linear(), (), act, {"h": jnp.zeros(1)}, [0], SPEC, episodes=0)
