@@ -159,10 +159,21 @@ def critic_actor_terms(cfg: Any, actor, critic, st: Any, tr) -> tuple:
     return q_loss, sign * jnp.mean(q_pi[:, 0]), a_next, jnp.mean(q_pi)
 
 
-def losses(cfg: Config, params, st: DDPGState, batch: OffPolicyBatch):
+class DDPGParams(NamedTuple):
+    """The differentiated part of a :class:`DDPGState`; its gradients have the same names."""
+
+    actor: Any
+    critic: Any
+
+
+def params_of(st: DDPGState) -> DDPGParams:
+    """The :class:`DDPGParams` of a state (what :func:`losses` differentiates)."""
+    return DDPGParams(actor=st.actor, critic=st.critic)
+
+
+def losses(cfg: Config, params: DDPGParams, st: DDPGState, batch: OffPolicyBatch):
     """Sum of the DDPG losses (the two touch disjoint parameters) and metrics."""
-    actor, critic = params
-    q_loss, pi_loss, _, q_pi = critic_actor_terms(cfg, actor, critic, st, batch.main)
+    q_loss, pi_loss, _, q_pi = critic_actor_terms(cfg, params.actor, params.critic, st, batch.main)
     aux = {M.CRITIC_LOSS: q_loss, M.ACTOR_LOSS: pi_loss, Q_VALUE: q_pi}
     return q_loss + pi_loss, aux
 
@@ -177,22 +188,31 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         k_a, k_q = jax.random.split(key)
         actor = actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
         critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden, num=1)
-        return DDPGState(actor, critic, actor, critic, tx.init(actor), tx.init(critic), hp)
+        return DDPGState(
+            actor=actor,
+            critic=critic,
+            target_actor=actor,
+            target_critic=critic,
+            opt_actor=tx.init(actor),
+            opt_critic=tx.init(critic),
+            hparams=hp,
+        )
 
     def update(key, st: DDPGState, batch: OffPolicyBatch, lr_scale=1.0):
         del key  # deterministic update (no sampling)
-        grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(
-            (st.actor, st.critic)
-        )
+        grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
-        actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-        critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1],
-                                    hp.lr_critic * lr_scale)  # fmt: skip
+        step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
+        actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
+        critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
         st = st._replace(
-            actor=actor, critic=critic, opt_actor=opt_a, opt_critic=opt_q,
+            actor=actor,
+            critic=critic,
+            opt_actor=opt_a,
+            opt_critic=opt_q,
             target_actor=C.soft_update(st.target_actor, actor, hp.tau),
             target_critic=C.soft_update(st.target_critic, critic, hp.tau),
-        )  # fmt: skip
+        )
         return st, aux
 
     return Agent(init=init, act=make_act(cfg.activation), update=update)

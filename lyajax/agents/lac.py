@@ -156,14 +156,34 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     )
     log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return LACState(
-        actor, lyap, actor, lyap, log_alpha, log_lag,
-        tx.init(actor), tx.init(lyap), tx.init(log_alpha), tx.init(log_lag), hp,
-    )  # fmt: skip
+        actor=actor,
+        lyapunov=lyap,
+        target_actor=actor,
+        target_lyapunov=lyap,
+        log_alpha=log_alpha,
+        log_lagrange=log_lag,
+        opt_actor=tx.init(actor),
+        opt_lyapunov=tx.init(lyap),
+        opt_alpha=tx.init(log_alpha),
+        opt_lagrange=tx.init(log_lag),
+        hparams=hp,
+    )
 
 
-def params_of(st: LACState) -> tuple:
-    """The differentiated part of the state, in the order :func:`losses` expects."""
-    return (st.actor, st.lyapunov, st.log_alpha, st.log_lagrange)
+class LACParams(NamedTuple):
+    """The differentiated part of a :class:`LACState`; its gradients have the same names."""
+
+    actor: Any
+    lyapunov: Any
+    log_alpha: jax.Array
+    log_lagrange: jax.Array
+
+
+def params_of(st: LACState) -> LACParams:
+    """The :class:`LACParams` of a state (what :func:`losses` differentiates)."""
+    return LACParams(
+        actor=st.actor, lyapunov=st.lyapunov, log_alpha=st.log_alpha, log_lagrange=st.log_lagrange
+    )
 
 
 def critic_target(cfg: Config, st: LACState, key, tr, horizon_cost) -> jax.Array:
@@ -186,16 +206,17 @@ def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
 
     Args:
         cfg: the config (static choices).
-        params: ``(actor, lyapunov, log_alpha, log_lagrange)`` differentiated.
+        params: :class:`LACParams`, differentiated.
         st: the agent state (targets, hparams).
         key: PRNG key.
         batch: ``main`` ``[B]`` transitions and ``horizon_cost`` ``[B]`` (or ``None``).
 
     Returns:
         ``(total, aux)``: each loss reaches only its own parameters (explicit
-        stop-gradients), so the gradient of the sum is the tuple of the separate gradients.
+        stop-gradients), so the gradient of the sum holds each part's own gradient.
     """
-    actor, lyap, log_alpha, log_lag = params
+    actor, lyap = params.actor, params.lyapunov
+    log_alpha, log_lag = params.log_alpha, params.log_lagrange
     hp, tr, act_fn = st.hparams, batch.main, cfg.activation
     l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
     bsz = tr.obs.shape[0]
@@ -212,29 +233,45 @@ def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
     lag_loss = LG.lagrange_loss(log_lag, delta)
     t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
     aux = {
-        M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss, M.LAGRANGE_LOSS: lag_loss,
-        M.ALPHA_LOSS: t_loss, M.LYAPUNOV_DELTA: delta, M.LAGRANGE_MULTIPLIER: lam,
-        M.ALPHA: alpha, M.ALPHA3: hp.alpha3, M.ENTROPY: -jnp.mean(logp),
-    }  # fmt: skip
+        M.LYAPUNOV_LOSS: l_loss,
+        M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss,
+        M.ALPHA_LOSS: t_loss,
+        M.LYAPUNOV_DELTA: delta,
+        M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA: alpha,
+        M.ALPHA3: hp.alpha3,
+        M.ENTROPY: -jnp.mean(logp),
+    }
     return l_loss + pi_loss + lag_loss + t_loss, aux
 
 
-def apply_grads(tx, st: LACState, grads, lr_scale, decay_lagrange_lr: bool) -> LACState:
+def apply_grads(tx, st: LACState, grads: LACParams, lr_scale, decay_lagrange_lr: bool):
     """One Adam step of every part (lambda's lr decayed only if ``decay_lagrange_lr``),
     the projection of log lambda, then Polyak targets of actor and L_c (Algorithm 2)."""
     hp = st.hparams
-    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-    lyap, opt_l = optim.apply(tx, st.opt_lyapunov, st.lyapunov, grads[1], hp.lr_lyapunov * lr_scale)
-    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[2], hp.lr_alpha * lr_scale)
+    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads.actor, hp.lr_actor * lr_scale)
+    lyap, opt_l = optim.apply(
+        tx, st.opt_lyapunov, st.lyapunov, grads.lyapunov, hp.lr_lyapunov * lr_scale
+    )
+    log_alpha, opt_t = optim.apply(
+        tx, st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha * lr_scale
+    )
     log_lag, opt_m = C.lagrange_step(
-        tx, st.opt_lagrange, st.log_lagrange, grads[3], hp, lr_scale, decay_lagrange_lr
+        tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
     return st._replace(
-        actor=actor, lyapunov=lyap, log_alpha=log_alpha, log_lagrange=log_lag,
+        actor=actor,
+        lyapunov=lyap,
+        log_alpha=log_alpha,
+        log_lagrange=log_lag,
         target_actor=C.soft_update(st.target_actor, actor, hp.tau),
         target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
-        opt_actor=opt_a, opt_lyapunov=opt_l, opt_alpha=opt_t, opt_lagrange=opt_m,
-    )  # fmt: skip
+        opt_actor=opt_a,
+        opt_lyapunov=opt_l,
+        opt_alpha=opt_t,
+        opt_lagrange=opt_m,
+    )
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:

@@ -139,6 +139,19 @@ class LDDPGState(NamedTuple):
     hparams: Hparams
 
 
+class LDDPGParams(NamedTuple):
+    """The differentiated part of an :class:`LDDPGState` (lambda is stepped apart)."""
+
+    actor: Any
+    critic: Any
+    lyapunov: Any
+
+
+def params_of(st: LDDPGState) -> LDDPGParams:
+    """The :class:`LDDPGParams` of a state (what :func:`losses` differentiates)."""
+    return LDDPGParams(actor=st.actor, critic=st.critic, lyapunov=st.lyapunov)
+
+
 def project_multiplier(value: jax.Array, hi: jax.Array) -> jax.Array:
     """Algorithm 1's projection ``max(0, .)`` (and the optional upper clip ``hi``)."""
     return jnp.clip(value, 0.0, hi)
@@ -149,14 +162,14 @@ def losses(cfg: Config, params, st: LDDPGState, batch: OffPolicyBatch):
 
     Args:
         cfg: the config.
-        params: ``(actor, critic, lyapunov)`` differentiated.
+        params: :class:`LDDPGParams`, differentiated.
         st: the agent state (targets, lambda, hparams).
         batch: main ``[B]`` and edge ``[Be]`` transitions, ``edge_ready`` ``[]``.
 
     Returns:
         ``(total, aux)``; ``aux["train/lyapunov_delta"]`` is the Delta of the lambda step.
     """
-    actor, critic, lyap = params
+    actor, critic, lyap = params.actor, params.critic, params.lyapunov
     hp, tr, ed = st.hparams, batch.main, batch.edge
     l_batch = C.batched(C.lyapunov_apply, cfg.activation, cfg.head)
     mu_batch = jax.vmap(DD.actor_apply, in_axes=(None, 0, None))
@@ -166,15 +179,19 @@ def losses(cfg: Config, params, st: LDDPGState, batch: OffPolicyBatch):
     l_loss = LY.lyapunov_critic_loss(l_batch(lyap, tr.obs, tr.action), l_target)
     frozen = jax.lax.stop_gradient(lyap)
     l_next_e = l_batch(frozen, ed.next_obs, mu_batch(actor, ed.next_obs, cfg.activation))
-    delta = LY.lyapunov_delta(l_next_e, l_batch(frozen, ed.obs, ed.action), ed.safety_cost,
-                              hp.alpha3)  # fmt: skip
+    l_e = l_batch(frozen, ed.obs, ed.action)
+    delta = LY.lyapunov_delta(l_next_e, l_e, ed.safety_cost, hp.alpha3)
     lam = batch.edge_ready.astype(jnp.float32) * st.lagrange
     pi_loss = q_pi_loss + jax.lax.stop_gradient(lam) * delta
     aux = {
-        M.CRITIC_LOSS: q_loss, M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss,
-        M.LYAPUNOV_DELTA: delta, M.LAGRANGE_MULTIPLIER: lam, M.ALPHA3: hp.alpha3,
+        M.CRITIC_LOSS: q_loss,
+        M.LYAPUNOV_LOSS: l_loss,
+        M.ACTOR_LOSS: pi_loss,
+        M.LYAPUNOV_DELTA: delta,
+        M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA3: hp.alpha3,
         DD.Q_VALUE: q_pi,
-    }  # fmt: skip
+    }
     return q_loss + l_loss + pi_loss, aux
 
 
@@ -193,31 +210,41 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         )
         lam = project_multiplier(hp.lagrange_init, hp.lagrange_max).astype(jnp.float32)
         return LDDPGState(
-            actor, critic, lyap, actor, critic, lyap, lam,
-            tx.init(actor), tx.init(critic), tx.init(lyap), hp,
-        )  # fmt: skip
+            actor=actor,
+            critic=critic,
+            lyapunov=lyap,
+            target_actor=actor,
+            target_critic=critic,
+            target_lyapunov=lyap,
+            lagrange=lam,
+            opt_actor=tx.init(actor),
+            opt_critic=tx.init(critic),
+            opt_lyapunov=tx.init(lyap),
+            hparams=hp,
+        )
 
     def update(key, st: LDDPGState, batch: OffPolicyBatch, lr_scale=1.0):
         del key  # deterministic update
-        grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(
-            (st.actor, st.critic, st.lyapunov)
-        )
+        grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
-        actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-        critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1],
-                                    hp.lr_critic * lr_scale)  # fmt: skip
-        lyap, opt_l = optim.apply(tx, st.opt_lyapunov, st.lyapunov, grads[2],
-                                  hp.lr_lyapunov * lr_scale)  # fmt: skip
-        stepped = project_multiplier(st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA],
-                                     hp.lagrange_max)  # fmt: skip
+        step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
+        actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
+        critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
+        lyap, opt_l = step(st.opt_lyapunov, st.lyapunov, grads.lyapunov, hp.lr_lyapunov)
+        ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
+        stepped = project_multiplier(ascent, hp.lagrange_max)
         st = st._replace(
-            actor=actor, critic=critic, lyapunov=lyap,
+            actor=actor,
+            critic=critic,
+            lyapunov=lyap,
             lagrange=jnp.where(batch.edge_ready, stepped, st.lagrange),
             target_actor=C.soft_update(st.target_actor, actor, hp.tau),
             target_critic=C.soft_update(st.target_critic, critic, hp.tau),
             target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
-            opt_actor=opt_a, opt_critic=opt_q, opt_lyapunov=opt_l,
-        )  # fmt: skip
+            opt_actor=opt_a,
+            opt_critic=opt_q,
+            opt_lyapunov=opt_l,
+        )
         return st, aux
 
     return Agent(init=init, act=DD.make_act(cfg.activation), update=update)

@@ -133,8 +133,9 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
     row = next((v for k, v in TABLE_5_2.items() if k in env_name), None)
     kind, ent, alpha3 = row if row else ("value", None, 0.8)
     if source == "code":
-        return Config(activation="relu", lagrange_init=0.8, lagrange_max=80.0, alpha3=1.0,
-                      target_entropy=None)  # fmt: skip
+        return Config(
+            activation="relu", lagrange_init=0.8, lagrange_max=80.0, alpha3=1.0, target_entropy=None
+        )
     return Config(lyapunov=kind, target_entropy=ent, alpha3=alpha3)
 
 
@@ -183,23 +184,58 @@ def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int
     safety = C.lyapunov_init(k_l, obs_size, action_size, cfg.safety_hidden, head, features)
     log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return SafeSACState(
-        actor, critic, safety, actor, critic, safety, log_alpha, log_lag,
-        tx.init(actor), tx.init(critic), tx.init(safety), tx.init(log_alpha), tx.init(log_lag), hp,
-    )  # fmt: skip
+        actor=actor,
+        critic=critic,
+        safety_critic=safety,
+        target_actor=actor,
+        target_critic=critic,
+        target_safety_critic=safety,
+        log_alpha=log_alpha,
+        log_lagrange=log_lag,
+        opt_actor=tx.init(actor),
+        opt_critic=tx.init(critic),
+        opt_safety=tx.init(safety),
+        opt_alpha=tx.init(log_alpha),
+        opt_lagrange=tx.init(log_lag),
+        hparams=hp,
+    )
 
 
-def reward_sac_terms(cfg, params, st: SafeSACState, key, tr, a_next, logp_next):
+class SafeSACParams(NamedTuple):
+    """The differentiated part of a :class:`SafeSACState`; gradients have the same names."""
+
+    actor: Any
+    critic: Any
+    safety_critic: Any
+    log_alpha: jax.Array
+    log_lagrange: jax.Array
+
+
+def params_of(st: SafeSACState) -> SafeSACParams:
+    """The :class:`SafeSACParams` of a state (what :func:`losses` differentiates)."""
+    return SafeSACParams(
+        actor=st.actor,
+        critic=st.critic,
+        safety_critic=st.safety_critic,
+        log_alpha=st.log_alpha,
+        log_lagrange=st.log_lagrange,
+    )
+
+
+def reward_sac_terms(cfg, params: SafeSACParams, st: SafeSACState, key, tr, a_next, logp_next):
     """Reward-SAC part of LSAC/SSAC: (Q loss, actor SAC loss, a~ [B, act], log pi [B], alpha).
 
     eqs. (4-8)/(4-9) for Q (a' = ``a_next`` from the target actor) and the first line of
     eq. (4-3) for the actor (Q frozen).
     """
-    actor, critic, _, log_alpha, _ = params
+    actor, critic = params.actor, params.critic
     q_batch = C.batched(C.q_apply, cfg.activation)
-    alpha = jnp.exp(log_alpha)
+    alpha = jnp.exp(params.log_alpha)
     next_q = q_batch(st.target_critic, tr.next_obs, a_next)
-    target = S.soft_q_target(tr.reward, tr.terminated, next_q, logp_next,
-                             jax.lax.stop_gradient(alpha), st.hparams.gamma, "reward")  # fmt: skip
+    frozen_alpha = jax.lax.stop_gradient(alpha)
+    target = S.soft_q_target(
+        tr.reward, tr.terminated, next_q, logp_next, frozen_alpha, st.hparams.gamma, "reward"
+    )
     q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
     keys = jax.random.split(key, tr.obs.shape[0])
     a_pi, logp = C.actor_sample_batch(keys, actor, tr.obs, cfg.activation)
@@ -212,16 +248,17 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
 
     Args:
         cfg: the config (static choices).
-        params: ``(actor, critic, lyapunov, log_alpha, log_lagrange)`` differentiated.
+        params: :class:`SafeSACParams` (``safety_critic`` is L_c), differentiated.
         st: the agent state (targets, hparams).
         key: PRNG key.
         batch: main ``[B]`` and edge ``[Be]`` transitions, ``edge_ready`` ``[]``.
 
     Returns:
         ``(total, aux)``: every loss reaches only its own parameters (stop-gradients), so
-        the gradient of the total is the tuple of the separate gradients.
+        the gradient of the total holds each part's own gradient.
     """
-    actor, _, lyap, log_alpha, log_lag = params
+    actor, lyap = params.actor, params.safety_critic
+    log_alpha, log_lag = params.log_alpha, params.log_lagrange
     hp, tr, ed, act_fn = st.hparams, batch.main, batch.edge, cfg.activation
     l_batch = C.batched(C.lyapunov_apply, act_fn, cfg.head)
     k_targ, k_pi, k_edge = jax.random.split(key, 3)
@@ -248,40 +285,49 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     lag_loss = ready * LG.lagrange_loss(log_lag, delta)
     t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
     aux = {
-        M.CRITIC_LOSS: q_loss, M.LYAPUNOV_LOSS: l_loss, M.ACTOR_LOSS: pi_loss,
-        M.LAGRANGE_LOSS: lag_loss, M.ALPHA_LOSS: t_loss, M.LYAPUNOV_DELTA: delta,
-        M.LAGRANGE_MULTIPLIER: lam, M.ALPHA: alpha, M.ALPHA3: hp.alpha3,
+        M.CRITIC_LOSS: q_loss,
+        M.LYAPUNOV_LOSS: l_loss,
+        M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss,
+        M.ALPHA_LOSS: t_loss,
+        M.LYAPUNOV_DELTA: delta,
+        M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA: alpha,
+        M.ALPHA3: hp.alpha3,
         M.ENTROPY: -jnp.mean(logp),
-    }  # fmt: skip
+    }
     return q_loss + l_loss + pi_loss + lag_loss + t_loss, aux
 
 
-def apply_grads(tx, st: SafeSACState, grads, lr_scale, lr_safety, decay_lagrange_lr, ready):
+def apply_grads(
+    tx, st: SafeSACState, grads: SafeSACParams, lr_scale, lr_safety, decay_lagrange_lr, ready
+):
     """One Adam step of every part, then Polyak targets; lambda only moves when ``ready``."""
     hp = st.hparams
-    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1], hp.lr_critic * lr_scale)
-    safety, opt_s = optim.apply(tx, st.opt_safety, st.safety_critic, grads[2],
-                                lr_safety * lr_scale)  # fmt: skip
-    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[3],
-                                   hp.lr_alpha * lr_scale)  # fmt: skip
+    step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
+    actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
+    critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
+    safety, opt_s = step(st.opt_safety, st.safety_critic, grads.safety_critic, lr_safety)
+    log_alpha, opt_t = step(st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha)
     log_lag, opt_m = C.lagrange_step(
-        tx, st.opt_lagrange, st.log_lagrange, grads[4], hp, lr_scale, decay_lagrange_lr
+        tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
     keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)
     return st._replace(
-        actor=actor, critic=critic, safety_critic=safety, log_alpha=log_alpha,
-        log_lagrange=keep(log_lag, st.log_lagrange), opt_lagrange=keep(opt_m, st.opt_lagrange),
+        actor=actor,
+        critic=critic,
+        safety_critic=safety,
+        log_alpha=log_alpha,
+        log_lagrange=keep(log_lag, st.log_lagrange),
+        opt_lagrange=keep(opt_m, st.opt_lagrange),
         target_actor=C.soft_update(st.target_actor, actor, hp.tau),
         target_critic=C.soft_update(st.target_critic, critic, hp.tau),
         target_safety_critic=C.soft_update(st.target_safety_critic, safety, hp.tau),
-        opt_actor=opt_a, opt_critic=opt_q, opt_safety=opt_s, opt_alpha=opt_t,
-    )  # fmt: skip
-
-
-def params_of(st: SafeSACState) -> tuple:
-    """The differentiated part of the state, in the order :func:`losses` expects."""
-    return (st.actor, st.critic, st.safety_critic, st.log_alpha, st.log_lagrange)
+        opt_actor=opt_a,
+        opt_critic=opt_q,
+        opt_safety=opt_s,
+        opt_alpha=opt_t,
+    )
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
@@ -291,12 +337,13 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
 
     def init(key, hparams: Hparams | None = None) -> SafeSACState:
         hp = cfg.hparams(action_size) if hparams is None else hparams
-        return init_state(key, obs_size, action_size, cfg, hp, tx, cfg.head, cfg.lyapunov_features)
+        features = cfg.lyapunov_features
+        return init_state(key, obs_size, action_size, cfg, hp, tx, cfg.head, features)
 
     def update(key, st: SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
-        grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(params_of(st))
-        st = apply_grads(tx, st, grads, lr_scale, st.hparams.lr_lyapunov, cfg.decay_lagrange_lr,
-                         batch.edge_ready)  # fmt: skip
-        return st, aux
+        loss_fn = lambda p: losses(cfg, p, st, key, batch)
+        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
+        lr_safety, decay = st.hparams.lr_lyapunov, cfg.decay_lagrange_lr
+        return apply_grads(tx, st, grads, lr_scale, lr_safety, decay, batch.edge_ready), aux
 
     return Agent(init=init, act=C.make_act(cfg.activation), update=update)

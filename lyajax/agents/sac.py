@@ -117,14 +117,29 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     critic = C.q_init(k_q, obs_size, action_size, cfg.hidden)
     log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
     return SACState(
-        actor, critic, actor, critic, log_alpha,
-        tx.init(actor), tx.init(critic), tx.init(log_alpha), hp,
-    )  # fmt: skip
+        actor=actor,
+        critic=critic,
+        target_actor=actor,
+        target_critic=critic,
+        log_alpha=log_alpha,
+        opt_actor=tx.init(actor),
+        opt_critic=tx.init(critic),
+        opt_alpha=tx.init(log_alpha),
+        hparams=hp,
+    )
 
 
-def params_of(st: SACState) -> tuple:
-    """The differentiated part of the state, in the order :func:`losses` expects."""
-    return (st.actor, st.critic, st.log_alpha)
+class SACParams(NamedTuple):
+    """The differentiated part of a :class:`SACState`; its gradients have the same names."""
+
+    actor: Any
+    critic: Any
+    log_alpha: jax.Array
+
+
+def params_of(st: SACState) -> SACParams:
+    """The :class:`SACParams` of a state (what :func:`losses` differentiates)."""
+    return SACParams(actor=st.actor, critic=st.critic, log_alpha=st.log_alpha)
 
 
 def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
@@ -132,7 +147,7 @@ def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
 
     Args:
         cfg: the config (static choices).
-        params: ``(actor, critic, log_alpha)`` differentiated.
+        params: :class:`SACParams`, differentiated.
         st: the agent state (targets, hparams).
         key: PRNG key.
         batch: only ``batch.main`` ``[B]`` is used.
@@ -141,7 +156,7 @@ def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
         ``(total, aux)``: the three losses touch disjoint parameters (stop-gradients
         inside), so one gradient of their sum gives each its own gradient.
     """
-    actor, critic, log_alpha = params
+    actor, critic, log_alpha = params.actor, params.critic, params.log_alpha
     hp, tr, act_fn = st.hparams, batch.main, cfg.activation
     q_batch = C.batched(C.q_apply, act_fn)
     k_next, k_pi = jax.random.split(key)
@@ -152,32 +167,43 @@ def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
     next_q = q_batch(st.target_critic, tr.next_obs, a_next)
     alpha = jnp.exp(log_alpha)
     signal = tr.cost if cfg.objective == "cost" else tr.reward
+    frozen_alpha = jax.lax.stop_gradient(alpha)
     target = S.soft_q_target(
-        signal, tr.terminated, next_q, logp_next, jax.lax.stop_gradient(alpha), hp.gamma,
-        cfg.objective,
-    )  # fmt: skip
+        signal, tr.terminated, next_q, logp_next, frozen_alpha, hp.gamma, cfg.objective
+    )
     q_loss = S.critic_loss(q_batch(critic, tr.obs, tr.action), target)
     a_pi, logp = C.actor_sample_batch(jax.random.split(k_pi, bsz), actor, tr.obs, act_fn)
     q_pi = q_batch(jax.lax.stop_gradient(critic), tr.obs, a_pi)
     pi_loss = S.actor_loss(logp, q_pi, alpha, cfg.objective)
     t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
-    aux = {M.CRITIC_LOSS: q_loss, M.ACTOR_LOSS: pi_loss, M.ALPHA_LOSS: t_loss,
-           M.ALPHA: alpha, M.ENTROPY: -jnp.mean(logp)}  # fmt: skip
+    aux = {
+        M.CRITIC_LOSS: q_loss,
+        M.ACTOR_LOSS: pi_loss,
+        M.ALPHA_LOSS: t_loss,
+        M.ALPHA: alpha,
+        M.ENTROPY: -jnp.mean(logp),
+    }
     return q_loss + pi_loss + t_loss, aux
 
 
-def apply_grads(tx, st: SACState, grads, lr_scale) -> SACState:
+def apply_grads(tx, st: SACState, grads: SACParams, lr_scale) -> SACState:
     """One Adam step of actor, critics and log alpha, then Polyak targets (tau)."""
     hp = st.hparams
-    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads[0], hp.lr_actor * lr_scale)
-    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads[1], hp.lr_critic * lr_scale)
-    log_alpha, opt_t = optim.apply(tx, st.opt_alpha, st.log_alpha, grads[2], hp.lr_alpha * lr_scale)
+    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads.actor, hp.lr_actor * lr_scale)
+    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads.critic, hp.lr_critic * lr_scale)
+    log_alpha, opt_t = optim.apply(
+        tx, st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha * lr_scale
+    )
     return st._replace(
-        actor=actor, critic=critic, log_alpha=log_alpha,
+        actor=actor,
+        critic=critic,
+        log_alpha=log_alpha,
         target_actor=C.soft_update(st.target_actor, actor, hp.tau),
         target_critic=C.soft_update(st.target_critic, critic, hp.tau),
-        opt_actor=opt_a, opt_critic=opt_q, opt_alpha=opt_t,
-    )  # fmt: skip
+        opt_actor=opt_a,
+        opt_critic=opt_q,
+        opt_alpha=opt_t,
+    )
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:

@@ -116,7 +116,7 @@ def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch)
 
     Args:
         cfg: the config.
-        params: ``(actor, critic, safety_critic, log_alpha, log_lagrange)``.
+        params: :class:`lyajax.agents.lsac.SafeSACParams` (``safety_critic`` is Q_c).
         st: the agent state (targets, hparams).
         key: PRNG key.
         batch: only ``batch.main`` ``[B]`` is used.
@@ -124,7 +124,7 @@ def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch)
     Returns:
         ``(total, aux)`` as :func:`lyajax.agents.lsac.losses`.
     """
-    _, _, qc, log_alpha, log_lag = params
+    qc, log_alpha, log_lag = params.safety_critic, params.log_alpha, params.log_lagrange
     hp, tr, act_fn = st.hparams, batch.main, cfg.activation
     qc_batch = C.batched(C.lyapunov_apply, act_fn, "linear")
     k_targ, k_pi = jax.random.split(key)
@@ -143,10 +143,16 @@ def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch)
     lag_loss = LG.lagrange_loss(log_lag, delta)
     t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
     aux = {
-        M.CRITIC_LOSS: q_loss, SAFETY_COST_LOSS: qc_loss, M.ACTOR_LOSS: pi_loss,
-        M.LAGRANGE_LOSS: lag_loss, M.ALPHA_LOSS: t_loss, SAFETY_VALUE: jnp.mean(qc_pi),
-        M.LAGRANGE_MULTIPLIER: lam, M.ALPHA: alpha, M.ENTROPY: -jnp.mean(logp),
-    }  # fmt: skip
+        M.CRITIC_LOSS: q_loss,
+        SAFETY_COST_LOSS: qc_loss,
+        M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss,
+        M.ALPHA_LOSS: t_loss,
+        SAFETY_VALUE: jnp.mean(qc_pi),
+        M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA: alpha,
+        M.ENTROPY: -jnp.mean(logp),
+    }
     return q_loss + qc_loss + pi_loss + lag_loss + t_loss, aux
 
 
@@ -160,12 +166,9 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         return LS.init_state(key, obs_size, action_size, cfg, hp, tx, "linear", 1)
 
     def update(key, st: LS.SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
-        grads, aux = jax.grad(lambda p: losses(cfg, p, st, key, batch), has_aux=True)(
-            LS.params_of(st)
-        )
-        ready = jnp.ones((), bool)
-        st = LS.apply_grads(tx, st, grads, lr_scale, st.hparams.lr_safety, cfg.decay_lagrange_lr,
-                            ready)  # fmt: skip
-        return st, aux
+        loss_fn = lambda p: losses(cfg, p, st, key, batch)
+        grads, aux = jax.grad(loss_fn, has_aux=True)(LS.params_of(st))
+        lr_safety, decay, ready = st.hparams.lr_safety, cfg.decay_lagrange_lr, jnp.ones((), bool)
+        return LS.apply_grads(tx, st, grads, lr_scale, lr_safety, decay, ready), aux
 
     return Agent(init=init, act=C.make_act(cfg.activation), update=update)

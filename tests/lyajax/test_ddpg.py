@@ -53,7 +53,7 @@ def lsetup():
 
 def test_lddpg_losses_are_hand_computed(lsetup):
     cfg, _, st, main, edge, loss_fn, _ = lsetup
-    p = (st.actor, st.critic, st.lyapunov)
+    p = lddpg.params_of(st)
     _, on = loss_fn(p, st, OffPolicyBatch(main, edge, jnp.asarray(True)))
     _, off = loss_fn(p, st, OffPolicyBatch(main, edge, jnp.asarray(False)))
     m, e = jax.tree.map(np.asarray, main), jax.tree.map(np.asarray, edge)
@@ -99,7 +99,7 @@ def test_lddpg_gradients_stop_at_targets(lsetup):
     def grads(targets):
         def total(t):
             s = st._replace(target_actor=t[0], target_critic=t[1], target_lyapunov=t[2])
-            return lddpg.losses(cfg, (st.actor, st.critic, st.lyapunov), s, b)[0]
+            return lddpg.losses(cfg, lddpg.params_of(st), s, b)[0]
 
         return jax.grad(total)(targets)
 
@@ -121,7 +121,7 @@ def test_ddpg_act_and_cost_objective():
     np.testing.assert_allclose(agent.act(jax.random.key(3), zero, obs)[0], mu, rtol=1e-6)
     main = transitions(jax.random.key(4), 16)
     m = jax.tree.map(np.asarray, main)
-    _, aux = ddpg.losses(cfg, (st.actor, st.critic), st, OffPolicyBatch(main, main, False))
+    _, aux = ddpg.losses(cfg, ddpg.params_of(st), st, OffPolicyBatch(main, main, False))
     target = m.cost + cfg.gamma * (1 - m.terminated) * m.next_obs[:, 0]  # cost objective: c
     np.testing.assert_allclose(aux[M.CRITIC_LOSS], 0.5 * np.mean((m.obs[:, 0] - target) ** 2),
                                rtol=1e-5)  # fmt: skip

@@ -164,12 +164,12 @@ def test_gradients_stop_at_targets_and_reach_only_own_parameters(setup):
         )
         assert zero(g), (tgt, name)
     g_actor = jax.grad(lambda q: metric(M.ACTOR_LOSS, params=q))(p)
-    assert zero(g_actor[1]) and zero(g_actor[2])  # critics frozen in the actor loss
-    assert not zero(g_actor[0])
+    assert zero(g_actor.critic) and zero(g_actor.safety_critic)  # frozen in the actor loss
+    assert not zero(g_actor.actor)
     g_l = jax.grad(lambda q: metric(M.LYAPUNOV_LOSS, params=q))(p)
-    assert zero(g_l[0]) and not zero(g_l[2])
+    assert zero(g_l.actor) and not zero(g_l.safety_critic)
     g_total = jax.grad(lambda q: lsac.losses(cfg, q, st, key, b)[0])(p)
-    for a, c in zip(jax.tree.leaves(g_total[0]), jax.tree.leaves(g_actor[0])):
+    for a, c in zip(jax.tree.leaves(g_total.actor), jax.tree.leaves(g_actor.actor)):
         np.testing.assert_allclose(a, c, rtol=1e-5, atol=1e-7)
 
 

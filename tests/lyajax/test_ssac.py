@@ -60,7 +60,7 @@ def test_constraint_and_safety_critic_losses_are_hand_computed(setup):
         aux[ssac.SAFETY_COST_LOSS], 0.5 * np.mean((m.obs[:, 0] - target) ** 2), rtol=1e-5
     )
     # lambda enters the actor loss as lambda * Delta (same key -> same samples)
-    p2 = p[:4] + (jnp.log(jnp.float32(3.0)),)
+    p2 = p._replace(log_lagrange=jnp.log(jnp.float32(3.0)))
     _, aux2 = loss_fn(p2, st, jax.random.key(2), b)
     np.testing.assert_allclose(aux2[M.ACTOR_LOSS] - aux[M.ACTOR_LOSS], 2.0 * delta, rtol=1e-4)
     np.testing.assert_allclose(aux2[M.LAGRANGE_LOSS], -np.log(3.0) * delta, rtol=1e-5)
