@@ -23,6 +23,10 @@ root; both are misprints (with them W2^2 could be negative and would not vanish 
 Gaussians); the standard formula above is what :func:`wasserstein2_full` implements. For
 diagonal covariances it reduces to ``||m1 - m2||^2 + ||s1 - s2||^2`` (:func:`wasserstein2`).
 
+As a safety cost: :func:`learned_cost` turns the W2 distance to the unsafe class's
+representation into a non-negative cost, and :class:`LearnedSafetyCost` puts it into any
+env's ``safety_cost`` (the hand-written one kept in ``info`` for scoring).
+
 Parameters are plain pytrees (no flax); :func:`train` is a ``lax.scan`` of Adam steps with
 no ``jit`` inside (jit at the call site).
 """
@@ -171,8 +175,45 @@ def class_representation(params: CRMParams, x: jax.Array) -> tuple[jax.Array, ja
     return m, jnp.sqrt(jnp.maximum(var, 0.0))
 
 
-__all__ = [
-    "CRMParams", "class_representation", "constraint_distance", "elbo", "encode", "init",
-    "kl_to_prior", "log_likelihood", "loss", "train", "wasserstein2", "wasserstein2_full",
-    "wasserstein2_squared",
-]  # fmt: skip
+# ----------------------------------------------------------------------------- as a cost
+
+
+def learned_cost(
+    params: CRMParams, obs: jax.Array, unsafe_mean: jax.Array, unsafe_std: jax.Array, margin
+) -> jax.Array:
+    """``[]`` ``max(0, margin - W2(q(z | obs), unsafe))``: 0 at least ``margin`` away from the
+    unsafe representation, growing linearly as the representation approaches it."""
+    return jnp.maximum(0.0, margin - constraint_distance(params, obs, unsafe_mean, unsafe_std))
+
+
+class LearnedSafetyCost:
+    """An env whose ``safety_cost`` is :func:`learned_cost` of the next observation.
+
+    Everything else (reward, task cost, termination, ``info``) is the wrapped env's; the
+    hand-written safety cost stays available as ``info["true_safety_cost"]`` so that a
+    run trained on the learned cost is still scored on the real one. The CRM parameters
+    are closed over (constants of the compiled program).
+    """
+
+    def __init__(self, env, params: CRMParams, unsafe_mean, unsafe_std, margin: float):
+        self.env, self.crm = env, params
+        self.unsafe = (jnp.asarray(unsafe_mean), jnp.asarray(unsafe_std))
+        self.margin = float(margin)
+
+    def __getattr__(self, name):
+        if name == "env":
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def _relabel(self, state):
+        cost = learned_cost(self.crm, state.obs, *self.unsafe, self.margin)
+        info = dict(state.info) | {"true_safety_cost": state.safety_cost}
+        return state._replace(safety_cost=cost.astype(state.safety_cost.dtype), info=info)
+
+    def reset(self, key, params):
+        state = self.env.reset(key, params)
+        info = dict(state.info) | {"true_safety_cost": state.safety_cost}
+        return state._replace(info=info)
+
+    def step(self, key, state, action, params):
+        return self._relabel(self.env.step(key, state, action, params))

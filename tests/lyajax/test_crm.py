@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from envs_jax.base import make_state
 from lyajax.models import crm
 
 
@@ -87,15 +88,23 @@ def _train_and_distances(x, label):
     w = crm.wasserstein2(means[:, None], stds[:, None], means[None], stds[None])  # [2n, 2n]
     m1, s1 = crm.class_representation(params, x[n:])
     d = jax.vmap(lambda xi: crm.constraint_distance(params, xi, m1, s1))(x)
-    return before, losses, w, d
+    return before, losses, w, d, params, (m1, s1)
 
 
-def test_training_separates_two_constraint_classes():
+N = 256
+
+
+@pytest.fixture(scope="module")
+def trained():
     rng = np.random.default_rng(0)
-    n = 256
-    x = np.concatenate([rng.normal(-1.0, 0.3, (n, 4)), rng.normal(1.0, 0.3, (n, 4))])
-    label = np.repeat([0.0, 3.0], n).astype(np.float32)  # prior means N(0, I) and N(3, I)
-    before, losses, w, d = _train_and_distances(x.astype(np.float32), label)
+    x = np.concatenate([rng.normal(-1.0, 0.3, (N, 4)), rng.normal(1.0, 0.3, (N, 4))])
+    label = np.repeat([0.0, 3.0], N).astype(np.float32)  # prior means N(0, I) and N(3, I)
+    return x.astype(np.float32), label, _train_and_distances(x.astype(np.float32), label)
+
+
+def test_training_separates_two_constraint_classes(trained):
+    x, label, (before, losses, w, d, _, _) = trained
+    n = N
     assert float(np.mean(losses[-20:])) < float(before)
     same = label[:, None] == label[None]
     within, between = float(np.mean(w[same])), float(np.mean(w[~same]))
@@ -103,3 +112,33 @@ def test_training_separates_two_constraint_classes():
     # the distance to the "unsafe" class's representation (label 3) is smaller for each of
     # its members than for any member of the other class
     assert float(np.max(d[n:])) < float(np.min(d[:n]))
+
+
+def test_learned_cost_as_the_safety_cost_of_an_env(trained):
+    x, _, (*_, params, unsafe) = trained
+
+    class Toy:  # obs = a fixed point of either class; the hand cost flags the second
+        name, obs_size, action_size, max_steps = "toy", 4, 1, 5
+
+        def reset(self, key, p):
+            return make_state(jnp.asarray(x[0]), jnp.zeros(()), info={"violation": 0.0})
+
+        def step(self, key, state, action, p):
+            obs = jnp.where(action[0] > 0, jnp.asarray(x[N]), jnp.asarray(x[0]))
+            b = (action[0] > 0).astype(jnp.float32)
+            return make_state(obs, jnp.zeros(()), safety_cost=b, info={"violation": b})
+
+    margin = 0.5 * float(crm.wasserstein2(*crm.class_representation(params, x[:N]), *unsafe))
+    env = crm.LearnedSafetyCost(Toy(), params, *unsafe, margin)
+    assert env.obs_size == 4 and env.max_steps == 5  # forwarded
+
+    @jax.jit
+    def both(key):
+        s0 = env.reset(key, ())
+        return s0, env.step(key, s0, -jnp.ones(1), ()), env.step(key, s0, jnp.ones(1), ())
+
+    s0, safe, unsafe_state = both(jax.random.key(0))
+    assert jax.tree.structure(s0) == jax.tree.structure(safe)  # auto-reset needs equal trees
+    assert float(safe.safety_cost) == 0.0 and float(safe.info["true_safety_cost"]) == 0.0
+    assert float(unsafe_state.safety_cost) > 0.0
+    assert float(unsafe_state.info["true_safety_cost"]) == 1.0
