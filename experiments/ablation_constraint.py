@@ -2,7 +2,8 @@
 
 x_bar in {0, 1, 2, 3, 4} m is the env's ``constraint_position`` (0 is approximated by
 1e-3 m: the parameter must be positive); the safety cost starts at that position
-(``safety_margin=1``). ``python -m experiments.ablation_constraint [--quick]``.
+(``safety_margin=1``). One swept program over the five values (``--sweep
+env.constraint_position=...``). ``python -m experiments.ablation_constraint [--quick]``.
 """
 
 from __future__ import annotations
@@ -18,8 +19,13 @@ EXPERIMENT = Experiment(
     claim="As the safe set shrinks LSAC trades return for safety, and it fails (the pole "
     "falls at once) when only the origin is safe (thesis Figs. 5-28, 5-29).",
     runs={
-        f"xbar={k}": ("lsac", ENV, (f"env.constraint_position={v}", "env.safety_margin=1"), None)
-        for k, v in XBAR.items()
+        "lsac": (
+            "lsac",
+            ENV,
+            ("env.safety_margin=1",),
+            None,
+            ("env.constraint_position=" + ",".join(f"{v:g}" for v in XBAR.values()),),
+        )
     },
 )
 

@@ -39,10 +39,12 @@ def train(
     steps: int | None,
     seeds: str,
     extra: Sequence[str] = (),
+    sweep: Sequence[str] = (),
 ) -> float:
     """Train ``out`` unless finished; resume it if a checkpoint exists. Returns wall seconds.
 
-    ``steps=None``: the run's default budget (the agent module's loop config).
+    ``steps=None``: the run's default budget (the agent module's loop config). ``sweep``:
+    ``--sweep`` items (one swept program, :mod:`lyajax.sweep`); ``extra``: more options.
 
     Raises:
         RuntimeError: the training command failed (its exit status in the message).
@@ -51,13 +53,15 @@ def train(
     if (out / runs.PARAMS).is_file() or _STOPPED:
         return 0.0
     t0 = time.perf_counter()
-    if (out / runs.CHECKPOINT).is_file():
+    if (out / runs.CHECKPOINT).is_file() or (out / "group-0" / runs.CHECKPOINT).is_file():
         argv = ["train", "--resume", str(out)]
     else:
         argv = ["train", "--algo", algo, "--env", env, "--seeds", seeds, "--out", str(out)]
         argv += ["--force"] + (["--steps", str(steps)] if steps is not None else [])
         for s in sets:
             argv += ["--set", s]
+        for s in sweep:  # a resumed sweep takes its grid from config.json
+            argv += ["--sweep", s]
     rc = cli.main([*argv, "--no-progress", *extra])
     if rc != 0 and not (out / runs.CHECKPOINT).is_file():
         raise RuntimeError(f"lyajax {' '.join(argv)} exited with {rc}")

@@ -43,7 +43,9 @@ class Experiment:
     Attributes:
         name: file stem of the results.
         claim: the thesis's claim, one sentence.
-        runs: ``label -> (algo, env, --set items, env steps per seed or None)``.
+        runs: ``label -> (algo, env, --set items, env steps per seed or None)``, or with
+            a fifth element, ``--sweep`` items: the run is one swept program
+            (:mod:`lyajax.sweep`) and each grid point is reported as ``label point``.
         metrics: ``metrics.csv`` columns of the figure (e.g. ``eval/return``).
     """
 
@@ -72,9 +74,18 @@ def quick_sets(algo: str) -> tuple:
     return ON_QUICK if algo in ON_POLICY else OFF_QUICK
 
 
-def curves(run_dir: Path, metrics: tuple) -> dict:
-    """Per metric: env steps, per-eval mean and sd over seeds, each seed's final value."""
+def unpack(run: tuple) -> tuple:
+    """``(algo, env, sets, steps, sweep items)`` of a run declaration (sweep: ``()``)."""
+    algo, env, sets, steps, *rest = run
+    return algo, env, sets, steps, tuple(rest[0]) if rest else ()
+
+
+def curves(run_dir: Path, metrics: tuple, sweep: int | None = None) -> dict:
+    """Per metric: env steps, per-eval mean and sd over seeds, each seed's final value
+    (of grid point ``sweep`` of a swept run)."""
     table = runs.read_metrics(run_dir / runs.METRICS)
+    if sweep is not None:
+        table = {k: v[table["sweep"] == sweep] for k, v in table.items()}
     steps = np.unique(table["env_steps"])
     out = {"env_steps": [int(s) for s in steps]}
     for m in metrics:
@@ -102,7 +113,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
         if not (run_dir / runs.METRICS).is_file():
             continue
         config = runs.read_config(run_dir)
-        data[label] = {
+        entry = {
             "algo": config["algo"],
             "env": config["env"],
             "sets": config["sets"],
@@ -111,8 +122,16 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "finished": (run_dir / runs.PARAMS).is_file(),
             "versions": config.get("versions", {}),
             "wall_s": walls.get(label),
-            "curves": curves(run_dir, exp.metrics),
         }
+        if "sweep" not in config:
+            data[label] = entry | {"curves": curves(run_dir, exp.metrics)}
+            continue
+        for p, point in enumerate(config["sweep"]["labels"]):
+            data[f"{label} {point}"] = entry | {
+                "sweep_point": point,
+                "program_wall_s": walls.get(label),
+                "curves": curves(run_dir, exp.metrics, sweep=p),
+            }
     return {"experiment": exp.name, "claim": exp.claim, "runs": data}
 
 
@@ -152,6 +171,12 @@ def main(exp: Experiment, argv=None) -> int:
     p.add_argument("--results", type=Path, default=harness.RESULTS, help="summary folder")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--stage", default="train,report", help="train, report")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        metavar="SECONDS",
+        help="stop training (with checkpoints) after this many seconds; report what exists",
+    )
     args = p.parse_args(argv)
     labels = args.runs.split(",") if args.runs else list(exp.runs)
     unknown = [x for x in labels if x not in exp.runs]
@@ -160,12 +185,21 @@ def main(exp: Experiment, argv=None) -> int:
     stem = f"{exp.name}_quick" if args.quick else exp.name
     root = args.root or Path("runs") / stem
     walls = {}
+    start = time.monotonic()
     for label in labels if "train" in args.stage else ():
-        algo, env, sets, steps = exp.runs[label]
+        algo, env, sets, steps, sweep = unpack(exp.runs[label])
         if args.quick:
             sets, steps = (*sets, *quick_sets(algo)), 3000 if algo not in ON_POLICY else 1024
+        extra = []
+        if args.time_limit is not None:
+            left = args.time_limit - (time.monotonic() - start)
+            if left < 30:
+                harness.log(f"{exp.name}/{label}: not started (time limit)")
+                continue
+            extra += ["--time-limit", f"{left:.0f}"]
         t0 = time.perf_counter()
-        harness.train(root / label, algo, env, sets, steps, "0-1" if args.quick else args.seeds)
+        seeds = "0-1" if args.quick else args.seeds
+        harness.train(root / label, algo, env, sets, steps, seeds, extra, sweep)
         walls[label] = time.perf_counter() - t0
         harness.log(f"{exp.name}/{label}: {walls[label]:.0f} s")
     if "report" in args.stage:

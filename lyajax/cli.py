@@ -82,6 +82,41 @@ def _default_configs(mod: Any, env_name: str, family: str) -> dict:
 _BUILT: dict[str, Built] = {}
 
 
+def _assemble(algo: str, env_name: str, sets: Sequence[str], steps: int | None) -> tuple:
+    """Validated ``(module, configs, env, env_params)`` of a request (see :func:`build`)."""
+    import envs_jax
+    from lyajax import algos
+
+    try:
+        mod = algos.module(algo)
+    except ImportError:
+        raise ValueError(f"algorithm {algo!r} is not implemented yet; see `lyajax list`") from None
+    if env_name not in envs_jax.names():
+        close = difflib.get_close_matches(env_name, envs_jax.names(), n=2)
+        hint = f" (did you mean {' or '.join(close)}?)" if close else ""
+        raise ValueError(
+            f"unknown environment {env_name!r}{hint}; known: {', '.join(envs_jax.names())}"
+        )
+    configs = _default_configs(mod, env_name, mod.FAMILY)
+    changes, env_overrides = parse_sets(sets, configs)
+    if steps is not None:
+        if not 1 <= steps <= INT32_MAX:
+            raise ValueError(f"--steps = {steps} is outside the allowed range [1, {INT32_MAX}]")
+        owners = [s for s in configs for f in STEPS_FIELDS if f in _fields(configs[s])]
+        if not owners:
+            raise ValueError(f"{algo}: no step-budget field ({', '.join(STEPS_FIELDS)})")
+        field = next(f for f in STEPS_FIELDS if f in _fields(configs[owners[0]]))
+        changes[owners[0]][field] = int(steps)
+    configs = {s: _replace(c, changes[s]) for s, c in configs.items()}
+    env, env_params = envs_jax.make(env_name, **env_overrides)
+    return mod, configs, env, env_params
+
+
+def _spec(algo, env_name, family, sets, steps, env, env_params) -> dict:
+    spec = {"algo": algo, "env": env_name, "family": family, "sets": list(sets), "steps": steps}
+    return spec | {"max_steps": int(env.max_steps), "env_params": _env_params_record(env_params)}
+
+
 def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None = None) -> Built:
     """Validate the request and build the (uncompiled) trainer.
 
@@ -94,41 +129,67 @@ def build(algo: str, env_name: str, sets: Sequence[str] = (), steps: int | None 
     Raises:
         ValueError: unknown algorithm/env/field or invalid value (before compiling).
     """
-    import envs_jax
-    from lyajax import algos
-
     cache_key = json.dumps([algo, env_name, list(sets), steps])
     if cache_key in _BUILT:  # same request in this process: same trainer, no recompile
         return _BUILT[cache_key]
-    try:
-        mod = algos.module(algo)
-    except ImportError:
-        raise ValueError(f"algorithm {algo!r} is not implemented yet; see `lyajax list`") from None
-    if env_name not in envs_jax.names():
-        close = difflib.get_close_matches(env_name, envs_jax.names(), n=2)
-        hint = f" (did you mean {' or '.join(close)}?)" if close else ""
-        raise ValueError(
-            f"unknown environment {env_name!r}{hint}; known: {', '.join(envs_jax.names())}"
-        )
-    family = mod.FAMILY
-    configs = _default_configs(mod, env_name, family)
-    changes, env_overrides = parse_sets(sets, configs)
-    if steps is not None:
-        if not 1 <= steps <= INT32_MAX:
-            raise ValueError(f"--steps = {steps} is outside the allowed range [1, {INT32_MAX}]")
-        owners = [s for s in configs for f in STEPS_FIELDS if f in _fields(configs[s])]
-        if not owners:
-            raise ValueError(f"{algo}: no step-budget field ({', '.join(STEPS_FIELDS)})")
-        field = next(f for f in STEPS_FIELDS if f in _fields(configs[owners[0]]))
-        changes[owners[0]][field] = int(steps)
-    configs = {s: _replace(c, changes[s]) for s, c in configs.items()}
-    env, env_params = envs_jax.make(env_name, **env_overrides)
+    mod, configs, env, env_params = _assemble(algo, env_name, sets, steps)
     agent = mod.make(env.obs_size, env.action_size, configs["agent"])
-    trainer = _trainer_factory(family)(env, env_params, agent, configs["train"])
-    spec = {"algo": algo, "env": env_name, "family": family, "sets": list(sets), "steps": steps}
-    spec |= {"max_steps": int(env.max_steps), "env_params": _env_params_record(env_params)}
+    trainer = _trainer_factory(mod.FAMILY)(env, env_params, agent, configs["train"])
+    spec = _spec(algo, env_name, mod.FAMILY, sets, steps, env, env_params)
     _BUILT[cache_key] = Built(trainer, configs, spec)
     return _BUILT[cache_key]
+
+
+def build_sweep(
+    algo: str, env_name: str, sets: Sequence[str], steps: int | None, items: Sequence[str]
+) -> list[Built]:
+    """One :class:`Built` per program of a ``--sweep`` grid (:mod:`lyajax.sweep`): the
+    traced fields of a group are vmapped in one :class:`lyajax.sweep.SweptTrainer`; each
+    combination of static values is its own group. ``spec["sweep"]`` records the grid and
+    ``spec["group"]`` the group's index.
+
+    Raises:
+        ValueError: a bad item, an unknown field (did-you-mean), a field both swept and
+            ``--set``, or an invalid value at any grid point (named), before compiling.
+    """
+    from lyajax import sweep as SW
+
+    cache_key = json.dumps([algo, env_name, list(sets), steps, list(items)])
+    if cache_key in _BUILT:
+        return _BUILT[cache_key]
+    grid = SW.parse_sweep(items)
+    mod, configs, env, env_params = _assemble(algo, env_name, sets, steps)
+    set_fields = {s.partition("=")[0].strip() for s in sets}
+    both = [f for f in grid.fields if f in set_fields]
+    if both:
+        raise ValueError(f"--sweep {both[0]}: the field is also given with --set; keep one")
+    hp_names = type(SW.hparams_of(configs["agent"], env.action_size))._fields
+    kinds = SW.classify(grid, configs, env_params._fields, hp_names)
+    record = SW.record(grid, kinds)
+    out = []
+    grid_groups = SW.groups(grid, kinds)
+    for k, group in enumerate(grid_groups):
+        gsets = [*sets, *group["static"]]
+        gmod, gconfigs, genv, gparams = _assemble(algo, env_name, gsets, steps)
+        hps, eps = [], []
+        for _, traced in group["points"]:
+            try:
+                _, pconfigs, _, pparams = _assemble(algo, env_name, [*gsets, *traced], steps)
+            except ValueError as e:
+                raise ValueError(f"--sweep point {' '.join(traced) or '(base)'}: {e}") from None
+            hps.append(SW.hparams_of(pconfigs["agent"], genv.action_size))
+            eps.append(pparams)
+        agent = gmod.make(genv.obs_size, genv.action_size, gconfigs["agent"])
+        trainer = SW.make_swept(
+            _trainer_factory(gmod.FAMILY), genv, agent, gconfigs["train"], hps, eps,
+            [i for i, _ in group["points"]],
+        )  # fmt: skip
+        spec = _spec(algo, env_name, gmod.FAMILY, sets, steps, genv, gparams)
+        spec |= {"sweep": record, "group": k, "groups": len(grid_groups)}
+        spec |= {"group_sets": list(group["static"])}
+        out.append(Built(trainer, gconfigs, spec))
+    _BUILT[cache_key] = out
+    return out
 
 
 def _env_params_record(params: Any) -> dict:
@@ -155,6 +216,7 @@ def config_record(built: Built, seeds: Sequence[int], chunk_evals: int, devices:
     }
     keep = ["algo", "env", "max_steps", "env_params", "config", "seeds"]
     keep += ["num_evals", "steps_per_eval", "chunk_evals", "devices"]
+    keep += [k for k in ("sweep", "group") if k in record]
     record["fingerprint"] = {k: record[k] for k in keep} | {"versions": runs.numeric_versions()}
     return record
 
@@ -194,38 +256,99 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_train(args: argparse.Namespace) -> int:
-    """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``."""
-    from lyajax import plotting
+class _Job(NamedTuple):
+    """One program to drive: its run directory, trainer, and config.json record."""
 
+    run_dir: Path
+    built: Built
+    record: dict
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``; a
+    ``--sweep`` with static fields trains its groups one after the other."""
     started = time.monotonic()
     _check_train_args(args)
     if args.compile_cache:
         enable_compile_cache(args.compile_cache)
-    if args.resume:
-        run_dir, built, record = _resume_build(args)
-        seeds, chunk, devices = record["seeds"], record["chunk_evals"], record["devices"]
-        _check_memory(built.trainer, seeds, devices)
+    parent, jobs = _resume_jobs(args) if args.resume else _new_jobs(args)
+    deadline = None if args.time_limit is None else started + args.time_limit
+    for job in jobs:
+        if not _train_job(job, args, resume=bool(args.resume), deadline=deadline):
+            return 0  # stopped early (said so, with the resume command of the parent)
+        if parent is not None:
+            _merge_groups(parent, jobs)
+    return 0
+
+
+def _new_jobs(args: argparse.Namespace) -> tuple[Path | None, list[_Job]]:
+    """Validate and build everything, then create the run directory (and group dirs)."""
+    seeds = runs.parse_seeds(args.seeds or "0")
+    runs.check_out_dir(args.out, force=args.force)  # fail before building anything
+    devices = _num_devices(args.devices)
+    if args.sweep and devices > 1:
+        raise ValueError("--sweep runs on one device; drop --devices")
+    if args.sweep:
+        builts = build_sweep(args.algo, args.env, args.set, args.steps, args.sweep)
     else:
-        seeds = runs.parse_seeds(args.seeds or "0")
-        runs.check_out_dir(args.out, force=args.force)  # fail before building anything
-        devices = _num_devices(args.devices)
-        built = build(args.algo, args.env, args.set, args.steps)
+        builts = [build(args.algo, args.env, args.set, args.steps)]
+    records = []
+    for built in builts:
         chunk = _chunk_evals(args.chunk_evals, built.trainer.num_evals)
         _check_memory(built.trainer, seeds, devices)
-        record = config_record(built, seeds, chunk, devices)
-        run_dir = runs.prepare_run_dir(args.out, force=args.force)
-        runs.write_json(run_dir / runs.CONFIG, record)
+        records.append(config_record(built, seeds, chunk, devices))
+    run_dir = runs.prepare_run_dir(args.out, force=args.force)
+    if len(builts) == 1:
+        runs.write_json(run_dir / runs.CONFIG, records[0])
+        return None, [_Job(run_dir, builts[0], records[0])]
+    parent = {k: records[0][k] for k in ("algo", "env", "sets", "steps", "seeds", "sweep")}
+    parent |= {"groups": len(builts), "versions": runs.versions()}
+    runs.write_json(run_dir / runs.CONFIG, parent)
+    jobs = []
+    for k, (built, record) in enumerate(zip(builts, records)):
+        gdir = runs.prepare_run_dir(run_dir / f"group-{k}", force=args.force)
+        runs.write_json(gdir / runs.CONFIG, record)
+        jobs.append(_Job(gdir, built, record))
+    return run_dir, jobs
+
+
+def _resume_jobs(args: argparse.Namespace) -> tuple[Path | None, list[_Job]]:
+    """The run (or every group of a grouped sweep) rebuilt from config.json."""
+    run_dir = Path(args.resume)
+    record = runs.read_config(run_dir)
+    if "groups" not in record:
+        built, fresh = _resume_build(run_dir, args)
+        _check_memory(built.trainer, fresh["seeds"], fresh["devices"])
+        return None, [_Job(run_dir, built, fresh)]
+    jobs = []
+    for k in range(int(record["groups"])):
+        gdir = run_dir / f"group-{k}"
+        built, fresh = _resume_build(gdir, args)
+        jobs.append(_Job(gdir, built, fresh))
+    return run_dir, jobs
+
+
+def _train_job(job: _Job, args: argparse.Namespace, resume: bool, deadline) -> bool:
+    """Drive one program; plot it when finished. Returns whether it finished."""
+    from lyajax import plotting
+
+    record, built, run_dir = job.record, job.built, job.run_dir
+    if resume and (run_dir / runs.PARAMS).is_file() and not (run_dir / runs.CHECKPOINT).is_file():
+        return True  # a finished group of a sweep
     desc = f"{record['algo']} {record['env']}"
+    if "sweep" in record:
+        desc += f" sweep of {len(record['sweep']['labels'])} points"
+        desc += f", group {record['group']}" if record.get("groups", 1) > 1 else ""
+    seeds, devices = record["seeds"], record["devices"]
     summary = train_run(
         run_dir,
         built.trainer,
         seeds,
-        chunk_evals=chunk,
-        resume=bool(args.resume),
+        chunk_evals=record["chunk_evals"],
+        resume=resume or (run_dir / runs.CHECKPOINT).is_file(),
         checkpoint_secs=args.checkpoint_secs,
         max_chunks=args.max_chunks,
-        deadline=None if args.time_limit is None else started + args.time_limit,
+        deadline=deadline,
         progress=not args.no_progress,
         desc=desc,
         devices=devices if devices > 1 else None,
@@ -236,19 +359,40 @@ def cmd_train(args: argparse.Namespace) -> int:
         plotting.plot_run(run_dir)
     steps = summary["evals_done"] * record["steps_per_eval"]
     saved = "checkpoint written" if (run_dir / runs.CHECKPOINT).exists() else "no chunk ran"
+    top = Path(args.resume) if args.resume else Path(args.out)
     early = f" (stopped early by {summary['stopped_by']}; {saved}; resume with: "
     print(
         f"{desc}: {len(seeds)} seed(s), {steps} env steps each, "
         f"compile {summary['compile_s']:.1f} s, run {summary['run_s']:.1f} s -> {run_dir}"
-        + ("" if summary["finished"] else f"{early}lyajax train --resume {run_dir})")
+        + ("" if summary["finished"] else f"{early}lyajax train --resume {top})")
     )
-    return 0
+    return bool(summary["finished"])
+
+
+def _merge_groups(parent: Path, jobs: Sequence[_Job]) -> None:
+    """The parent's ``metrics.csv``: every finished group's rows (global ``sweep`` index)."""
+    import numpy as np
+
+    tables = [runs.read_metrics(j.run_dir / runs.METRICS) for j in jobs
+              if (j.run_dir / runs.METRICS).is_file()]  # fmt: skip
+    names = list(tables[0])
+    for t in tables[1:]:
+        if list(t) != names:
+            raise ValueError(f"{parent}: the groups of the sweep log different metrics")
+    merged = {n: np.concatenate([t[n] for t in tables]) for n in names}
+    order = np.lexsort((merged["sweep"], merged["env_steps"]))
+    lead = ("seed", "env_steps", "sweep")
+    rows = [",".join(str(int(merged[n][r])) if n in lead else format(merged[n][r], ".9g")
+                     for n in names) for r in order]  # fmt: skip
+    text = ",".join(names) + "\n" + "".join(r + "\n" for r in rows)
+    runs.atomic_write(parent / runs.METRICS, lambda f: f.write(text.encode()))
 
 
 def _check_train_args(args: argparse.Namespace) -> None:
     """The ``lyajax train`` options that need no build, checked before anything else."""
     if args.resume:
         given = [f"--{k}" for k in ("algo", "env", "seeds", "steps", "out") if getattr(args, k)]
+        given += ["--sweep"] if args.sweep else []
         if given or args.set or args.force:
             raise ValueError(
                 f"--resume takes its settings from config.json; drop {given or '--set/--force'}"
@@ -272,16 +416,19 @@ def _check_train_args(args: argparse.Namespace) -> None:
             )
 
 
-def _resume_build(args: argparse.Namespace) -> tuple[Path, Built, dict]:
+def _resume_build(run_dir: Path, args: argparse.Namespace) -> tuple[Built, dict]:
     """Rebuild a run from its ``config.json``; refuse it if anything recorded differs."""
-    run_dir = Path(args.resume)
     record = runs.read_resume_config(run_dir)
     try:
         seeds = runs.parse_seeds(",".join(str(int(s)) for s in record["seeds"]))
-        built = build(record["algo"], record["env"], record["sets"], record["steps"])
+        request = (record["algo"], record["env"], record["sets"], record["steps"])
+        if "sweep" in record:
+            built = build_sweep(*request, record["sweep"]["items"])[int(record["group"])]
+        else:
+            built = build(*request)
         devices = int(record["fingerprint"].get("devices", 1))
         fresh = config_record(built, seeds, int(record["chunk_evals"]), devices)
-    except (ValueError, TypeError, AttributeError) as e:
+    except (ValueError, TypeError, AttributeError, IndexError, KeyError) as e:
         raise runs.RunDirError(f"{run_dir / runs.CONFIG} cannot be rebuilt: {e}") from None
     where = f"the fingerprint recorded in {run_dir / runs.CONFIG}"
     check_fingerprint(record["fingerprint"], fresh["fingerprint"], where)
@@ -292,7 +439,7 @@ def _resume_build(args: argparse.Namespace) -> tuple[Path, Built, dict]:
             "--devices"
         )
     _num_devices(str(devices))  # this machine must still have them
-    return run_dir, built, fresh
+    return built, fresh
 
 
 def _num_devices(devices: str | None) -> int:
@@ -315,7 +462,8 @@ def _check_memory(trainer: Any, seeds: Sequence[int], devices: int) -> None:
     from lyajax import driver, memory
 
     _, template = driver.seed_keys_and_template(trainer, seeds)
-    print(memory.report(template, len(seeds), devices), file=sys.stderr)
+    members = len(trainer.member_seeds(seeds)) if hasattr(trainer, "member_seeds") else len(seeds)
+    print(memory.report(template, members, devices), file=sys.stderr)
 
 
 def _chunk_evals(requested: int, num_evals: int) -> int:
@@ -365,6 +513,17 @@ def make_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="FIELD=VALUE",
         help="config override, repeatable (e.g. --set alpha3=0.2, env.max_steps=100)",
+    )
+    t.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="FIELD=V1,V2,..",
+        help="train the grid of these values (repeatable; every combination x every seed). "
+        "Agent hparams (e.g. alpha3, lr_actor) and env parameters (env.<field>) are one "
+        "vmapped program; other fields (widths, lyapunov kind, loop settings) one program "
+        "per value in RUN_DIR/group-<k>/. metrics.csv gets a 'sweep' column (grid index; "
+        "config.json 'sweep.labels' names the points)",
     )
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run")
     t.add_argument("--force", action="store_true", help="overwrite the run files in --out")

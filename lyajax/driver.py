@@ -74,7 +74,10 @@ def seed_keys_and_template(trainer: Any, seeds: Sequence[int]):
     import jax
     import jax.numpy as jnp
 
-    keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
+    if hasattr(trainer, "inputs"):  # a swept trainer (lyajax.sweep): grid points x seeds
+        keys = trainer.inputs(seeds)
+    else:
+        keys = jax.vmap(jax.random.key)(jnp.asarray(list(seeds), dtype=jnp.uint32))
     cache_key = (id(trainer), len(seeds))
     if cache_key not in _TEMPLATES:
         _TEMPLATES[cache_key] = (trainer, jax.eval_shape(jax.vmap(trainer.init), keys))
@@ -208,6 +211,13 @@ def train_run(
             raise
 
 
+def _members(trainer: Any, seeds: Sequence[int]) -> tuple[list[int], list[int] | None]:
+    """Each vmapped member's seed, and its grid point for a swept trainer (else None)."""
+    if hasattr(trainer, "member_seeds"):
+        return trainer.member_seeds(seeds), trainer.member_points(len(seeds))
+    return list(seeds), None
+
+
 class _Options(NamedTuple):
     chunk_evals: int
     resume: bool
@@ -227,7 +237,8 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     restored = restore(run_dir, template, fingerprint) if opts.resume else None
     if opts.resume and restored is None:
         print(f"{run_dir}: no checkpoint yet; starting again from env step 0", file=sys.stderr)
-    log = runs.MetricsLog(run_dir / runs.METRICS, seeds)
+    members, points = _members(trainer, seeds)
+    log = runs.MetricsLog(run_dir / runs.METRICS, members, sweep=points)
     if restored is not None:
         log.load(restored[1])  # before compiling: a missing or short metrics.csv fails now
     if restored is not None and restored[1] == n_evals:  # finished: nothing to compile
@@ -243,10 +254,10 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         carry, done = restored
     else:
         carry, done = init(keys), 0
-    loop = _Loop(run_dir, run, log, seeds, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
+    loop = _Loop(run_dir, run, log, members, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
     loop.guard, loop.budget, loop.fingerprint = guard, budget, fingerprint
     loop.sink = sink
-    bar = _progress(n_evals * spe, len(seeds), done * spe, opts.progress, desc)
+    bar = _progress(n_evals * spe, len(members), done * spe, opts.progress, desc)
     t0 = time.perf_counter()
     try:
         stopped_by = _chunks(loop, bar, n_evals, max_chunks, budget)

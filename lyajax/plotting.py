@@ -38,7 +38,7 @@ def mean_sd(table: dict[str, np.ndarray], metric: str) -> tuple[np.ndarray, np.n
         ValueError: ``metric`` is not a column (the message lists the columns).
     """
     if metric not in table:
-        cols = [c for c in table if c not in ("seed", "env_steps")]
+        cols = [c for c in table if c not in ("seed", "env_steps", "sweep")]
         raise ValueError(f"--metric {metric!r} not in metrics.csv; columns: {', '.join(cols)}")
     steps = np.unique(table["env_steps"])
     mean = np.full(len(steps), np.nan)
@@ -56,6 +56,23 @@ def band(ax, steps: np.ndarray, mean: np.ndarray, sd: np.ndarray, label: str) ->
     x = steps / 1000.0
     (line,) = ax.plot(x, mean, label=label, linewidth=1.5)
     ax.fill_between(x, mean - sd, mean + sd, color=line.get_color(), alpha=0.25, linewidth=0)
+
+
+def series(run_dir: Path, table: dict[str, np.ndarray], label: str) -> list[tuple[str, dict]]:
+    """``[(label, table)]``: the whole table, or one per grid point of a swept run (its
+    ``sweep`` column; labels from ``config.json``'s ``sweep.labels``)."""
+    if "sweep" not in table:
+        return [(label, table)]
+    try:
+        names = runs.read_config(run_dir).get("sweep", {}).get("labels", [])
+    except runs.RunDirError:
+        names = []
+    out = []
+    for p in np.unique(table["sweep"]).astype(int):
+        rows = table["sweep"] == p
+        name = names[p] if p < len(names) else f"sweep {p}"
+        out.append((f"{label} {name}".strip(), {k: v[rows] for k, v in table.items()}))
+    return out
 
 
 def _label(run_dir: Path, labels_seen: dict) -> str:
@@ -97,7 +114,8 @@ def plot_runs(
     for k, d in enumerate(run_dirs):
         table = runs.read_metrics(d / runs.METRICS)
         label = labels[k] if labels is not None else _label(d, seen)
-        band(ax, *mean_sd(table, metric), label=label)
+        for name, part in series(d, table, label):
+            band(ax, *mean_sd(part, metric), label=name)
     if title is None:
         try:
             title = str(runs.read_config(run_dirs[0]).get("env", ""))
@@ -113,7 +131,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     table = runs.read_metrics(run_dir / runs.METRICS)
     panels = [m for m in DEFAULT_PANELS if m in table]
     panels += sorted(m for m in table if m.startswith("eval/") and m not in panels)
-    panels = panels or [c for c in table if c not in ("seed", "env_steps")][:1]
+    panels = panels or [c for c in table if c not in ("seed", "env_steps", "sweep")][:1]
     cols = min(2, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.4 * rows), squeeze=False)
@@ -122,9 +140,13 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
         name = f"{cfg.get('algo', '')} on {cfg.get('env', '')}, {len(cfg.get('seeds', []))} seeds"
     except runs.RunDirError:
         name = run_dir.name
+    parts = series(run_dir, table, "")
     for ax, metric in zip(axes.flat, panels):
-        band(ax, *mean_sd(table, metric), label=name)
+        for label, part in parts:
+            band(ax, *mean_sd(part, metric), label=label or name)
         _finish(ax, metric, None)
+        if len(parts) > 1:
+            ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     fig.suptitle(f"{name} (mean ± 1 sd)")

@@ -265,13 +265,19 @@ def flatten_metrics(metrics: Any) -> dict[str, np.ndarray]:
 class MetricsLog:
     """The rows of ``metrics.csv``, kept in memory and rewritten atomically after each chunk.
 
-    Columns: ``seed``, ``env_steps``, then the metric names (``eval/*`` first, then the
-    rest, each group sorted). Rows are ordered by evaluation, then seed.
+    Columns: ``seed``, ``env_steps``, for a swept run ``sweep`` (each member's grid-point
+    index, :mod:`lyajax.sweep`), then the metric names (``eval/*`` first, then the rest,
+    each group sorted). Rows are ordered by evaluation, then member (seed, or grid point
+    then seed).
     """
 
-    def __init__(self, path: str | Path, seeds: Sequence[int]):
+    def __init__(self, path: str | Path, seeds: Sequence[int], sweep: Sequence[int] | None = None):
         self.path = Path(path)
         self.seeds = list(seeds)
+        self.sweep = None if sweep is None else [int(p) for p in sweep]
+        if self.sweep is not None and len(self.sweep) != len(self.seeds):
+            raise ValueError(f"{len(self.sweep)} sweep indices for {len(self.seeds)} members")
+        self.keys = 2 if self.sweep is None else 3  # leading integer columns
         self.names: list[str] | None = None
         self.rows: list[list] = []
 
@@ -282,8 +288,8 @@ class MetricsLog:
 
     def append(self, metrics: dict[str, np.ndarray], env_steps: Sequence[int]) -> None:
         """Add one chunk: ``metrics[name]`` is ``[num_seeds, C]``, ``env_steps`` has ``C``."""
-        if "seed" in metrics or "env_steps" in metrics:
-            raise ValueError("metric names 'seed' and 'env_steps' are reserved for the CSV columns")
+        if {"seed", "env_steps", "sweep"} & set(metrics):
+            raise ValueError("metric names 'seed', 'env_steps', 'sweep' are reserved for the CSV")
         if self.names is None:
             evals = sorted(n for n in metrics if n.startswith("eval/"))
             self.names = evals + sorted(n for n in metrics if not n.startswith("eval/"))
@@ -298,30 +304,36 @@ class MetricsLog:
         for j, steps in enumerate(env_steps):
             for i, seed in enumerate(self.seeds):
                 values = [_f9(metrics[n][i, j]) for n in self.names]
-                self.rows.append([seed, int(steps)] + values)
+                lead = [seed, int(steps)] + ([] if self.sweep is None else [self.sweep[i]])
+                self.rows.append(lead + values)
 
     def flush(self) -> None:
         """Atomically rewrite the CSV with all rows."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["seed", "env_steps"] + list(self.names or []))
+        lead = ["seed", "env_steps"] + ([] if self.sweep is None else ["sweep"])
+        w.writerow(lead + list(self.names or []))
+        k = self.keys
         for row in self.rows:
-            w.writerow(row[:2] + [format(v, ".9g") for v in row[2:]])
+            w.writerow(row[:k] + [format(v, ".9g") for v in row[k:]])
         atomic_write(self.path, lambda f: f.write(buf.getvalue().encode()))
 
     def load(self, num_evals: int) -> None:
         """Read the CSV back, keeping only the first ``num_evals`` evaluations (resume)."""
         table = read_metrics(self.path)
-        self.names = [n for n in table if n not in ("seed", "env_steps")]
+        lead = ["seed", "env_steps"] + ([] if self.sweep is None else ["sweep"])
+        if self.sweep is not None and "sweep" not in table:
+            raise RunDirError(f"{self.path} has no 'sweep' column, but the run is a sweep")
+        self.names = [n for n in table if n not in lead]
         n = num_evals * len(self.seeds)
         if len(table["seed"]) < n:
             raise RunDirError(
                 f"{self.path} holds {len(table['seed'])} rows; the checkpoint needs {n}"
             )
-        cols = [table["seed"].astype(int), table["env_steps"].astype(int)]
-        cols += [table[k] for k in self.names]
+        cols = [table[k].astype(int) for k in lead] + [table[k] for k in self.names]
+        k0 = self.keys
         self.rows = [
-            [int(c[r]) if k < 2 else float(c[r]) for k, c in enumerate(cols)] for r in range(n)
+            [int(c[r]) if k < k0 else float(c[r]) for k, c in enumerate(cols)] for r in range(n)
         ]
 
 

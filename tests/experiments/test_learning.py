@@ -27,9 +27,14 @@ MODULES = (
 def test_every_run_builds_at_full_and_quick_size(name):
     exp = importlib.import_module(f"experiments.{name}").EXPERIMENT
     assert exp.name == name and exp.claim and exp.runs
-    for algo, env, sets, steps in exp.runs.values():
-        full = cli.build(algo, env, list(sets), steps)  # validates every --set item
-        quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo)], 1024)
+    for run in exp.runs.values():
+        algo, env, sets, steps, sweep = learning.unpack(run)
+        if sweep:  # validates every --set and --sweep item, at every grid point
+            (full,) = cli.build_sweep(algo, env, list(sets), steps, sweep)
+            (quick,) = cli.build_sweep(algo, env, [*sets, *learning.quick_sets(algo)], 1024, sweep)
+        else:
+            full = cli.build(algo, env, list(sets), steps)  # validates every --set item
+            quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo)], 1024)
         assert full.trainer.num_evals >= quick.trainer.num_evals >= 1
 
 
