@@ -42,8 +42,9 @@ import jax.numpy as jnp
 
 from lyajax import metrics as M
 from lyajax import optim
-from lyajax.agents import cpo, lppo
+from lyajax.agents import cpo
 from lyajax.hparams import hparams_type, owner, static, traced
+from lyajax.losses import lyapunov as LY
 from lyajax.losses.gae import gae_batch
 from lyajax.losses.returns import horizon_sum
 from lyajax.types import Agent, Rollout
@@ -91,19 +92,6 @@ def default_config(env_name: str = "") -> Config:
 default_trainer_config = cpo.default_trainer_config
 
 
-def next_alpha3(alpha3: jax.Array, had_safety_cost: jax.Array, alpha3_max: jax.Array):
-    """Thesis eq. (4-13): ``min(1.5 alpha3, cap)`` if safety cost was seen, else 1.01x, capped.
-
-    The LPPO implementation (:func:`lyajax.agents.lppo.alpha3_update`, thesis rule) with the
-    trigger given as a bool.
-    """
-    seen = jnp.asarray(had_safety_cost, jnp.float32)
-    zero = jnp.float32(0.0)
-    return lppo.alpha3_update(alpha3, zero, seen, zero, zero, alpha3_max, "thesis")[0].astype(
-        jnp.float32
-    )
-
-
 def unfinished_path_cost(safety_cost: jax.Array, done: jax.Array) -> jax.Array:
     """``[]`` bool: any ``b > 0`` after the last episode end of some env (``[T, N]`` inputs).
 
@@ -121,8 +109,7 @@ def lyapunov_constraint(config: Config):
         alpha3 = state.duals["alpha3"]
         l_s = cpo.values(state.params["safety"], prep.obs, act)
         l_next = cpo.values(state.params["safety"], prep.next_obs, act) * (1.0 - trs.terminated)
-        decrease = l_next - l_s + alpha3 * trs.safety_cost
-        c = jnp.mean(decrease)
+        c = LY.decrease_condition(l_next, l_s, trs.safety_cost, alpha3)  # ratio 1 at theta_old
         if config.lyapunov_target == "nstep":
             done = jnp.maximum(trs.terminated, trs.truncated)
             targets = jax.vmap(horizon_sum, in_axes=(1, 1, None), out_axes=1)(
@@ -174,7 +161,7 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
             seen = jnp.sum(trs.safety_cost) > 0
         else:
             seen = unfinished_path_cost(trs.safety_cost, jnp.maximum(trs.terminated, trs.truncated))
-        alpha3 = next_alpha3(state.duals["alpha3"], seen, state.hparams.alpha3_max)
+        alpha3 = LY.alpha3_thesis(state.duals["alpha3"], seen, state.hparams.alpha3_max)
         metrics[M.LYAPUNOV_LOSS] = metrics.pop("train/safety_value_loss")
         duals = {"lagrange_multiplier": metrics[M.LAGRANGE_MULTIPLIER], "alpha3": alpha3}
         return new._replace(duals=duals), metrics

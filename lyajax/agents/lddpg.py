@@ -180,7 +180,7 @@ def losses(cfg: Config, params, st: LDDPGState, batch: OffPolicyBatch):
     frozen = jax.lax.stop_gradient(lyap)
     l_next_e = l_batch(frozen, ed.next_obs, mu_batch(actor, ed.next_obs, cfg.activation))
     l_e = l_batch(frozen, ed.obs, ed.action)
-    delta = LY.lyapunov_delta(l_next_e, l_e, ed.safety_cost, hp.alpha3)
+    delta = LY.decrease_condition(l_next_e, l_e, ed.safety_cost, hp.alpha3)
     lam = batch.edge_ready.astype(jnp.float32) * st.lagrange
     pi_loss = q_pi_loss + jax.lax.stop_gradient(lam) * delta
     aux = {

@@ -75,6 +75,7 @@ from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
 from lyajax.distributions import gaussian_log_prob
 from lyajax.hparams import hparams_type, traced
+from lyajax.losses import lyapunov as LY
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
 from lyajax.types import Agent
@@ -136,57 +137,6 @@ def default_train_config(env_name: str):
     from lyajax.train import defaults
 
     return defaults.on_policy_config(env_name)
-
-
-def alpha3_update(
-    alpha3,
-    running_max,
-    rollout_safety_sum,
-    episode_safety_cost,
-    episodes_ended,
-    bound,
-    rule: str = "thesis",
-):
-    """One step of the adaptive alpha3 (thesis eq. 4-13, or the code's rule, notes §1.6).
-
-    Args:
-        alpha3: ``[]`` current alpha3.
-        running_max: ``[]`` running maximum of the mean episode safety cost (code rule).
-        rollout_safety_sum: ``[]`` sum of b over the rollout (thesis trigger).
-        episode_safety_cost: ``[]`` mean safety cost of the episodes ended in the rollout.
-        episodes_ended: ``[]`` how many ended (code rule ignores rollouts with none).
-        bound: ``[]`` the designed upper bound alpha3_bar.
-        rule: static, ``"thesis"`` or ``"code"``.
-
-    Returns:
-        ``(alpha3, running_max)``.
-    """
-    if rule == "thesis":
-        factor = jnp.where(rollout_safety_sum > 0, 1.5, 1.01)
-        return jnp.minimum(factor * alpha3, bound), running_max
-    new_max = (episodes_ended > 0) & (episode_safety_cost > running_max)
-    alpha3 = jnp.where(new_max, jnp.minimum(1.5 * alpha3, bound), alpha3)
-    running_max = jnp.where(new_max, episode_safety_cost, running_max)
-    return jnp.minimum(1.01 * alpha3, bound), running_max
-
-
-def lyapunov_delta(r, lyap, lyap_next, safety_cost, alpha3, clip_eps=None):
-    """Batch mean of ``r(theta) sg[L(s')] - sg[L(s)] + alpha3 b`` (thesis eq. 4-12).
-
-    With ``clip_eps`` (``Config.clip_lyapunov_ratio``; neither the thesis nor the code
-    clips here) ``r sg[L(s')]`` becomes the pessimistic PPO-style bound
-    ``max(r L', clip(r, 1 - eps, 1 + eps) L')`` of a term that is MINIMISED, so the
-    gradient stops once the ratio has left the trust region in the helpful direction.
-
-    Args: ``r, lyap, lyap_next, safety_cost`` ``[B]``; ``alpha3`` ``[]``; ``clip_eps``
-        ``[]`` or None. Returns ``[]``.
-    """
-    sg = jax.lax.stop_gradient
-    l_next = sg(lyap_next)
-    term = r * l_next
-    if clip_eps is not None:
-        term = jnp.maximum(term, jnp.clip(r, 1.0 - clip_eps, 1.0 + clip_eps) * l_next)
-    return jnp.mean(term - sg(lyap) + alpha3 * safety_cost)
 
 
 # --- the ppo.Hooks of LPPO (module-level; ``make`` binds ``cfg``) ----------------------
@@ -251,9 +201,10 @@ def lyapunov_loss(params: dict, mb: dict, state, r: jax.Array, *, cfg: Config):
     )
     b, alpha3 = mb["safety_cost"], duals["alpha3"]
     sg = jax.lax.stop_gradient
-    delta = lyapunov_delta(r, l_s, l_next, b, alpha3)
-    clip = hp.clip_eps if cfg.clip_lyapunov_ratio else None
-    delta_pi = lyapunov_delta(r, l_s, l_next, b, alpha3, clip) if clip is not None else delta
+    delta = LY.decrease_condition(l_next, l_s, b, alpha3, ratio=r)
+    delta_pi = delta
+    if cfg.clip_lyapunov_ratio:
+        delta_pi = LY.decrease_condition(l_next, l_s, b, alpha3, ratio=r, clip_eps=hp.clip_eps)
     if cfg.lagrange_update == "log_adam":  # code: l_lambda sg(lambda) - sg(l_lambda) log lambda
         log_lam = params[LOG_LAGRANGE]
         total = sg(jnp.exp(log_lam)) * delta_pi - sg(delta) * log_lam
@@ -269,7 +220,7 @@ def projected_multiplier(state, batch: dict, cfg: Config) -> jax.Array:
     mean, log_std = common.policy_apply(p["policy"], batch["obs"], cfg.activation)
     r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
     l_s, l_next = lyapunov_values(p, batch["obs"], cfg), lyapunov_values(p, batch["next_obs"], cfg)
-    delta = lyapunov_delta(r, l_s, l_next, batch["safety_cost"], state.duals["alpha3"])
+    delta = LY.decrease_condition(l_next, l_s, batch["safety_cost"], state.duals["alpha3"], ratio=r)
     lam = state.duals["lagrange_multiplier"] + state.hparams.lagrange_lr * delta
     return jnp.maximum(0.0, lam)
 
@@ -283,16 +234,12 @@ def update_duals(state, batch: dict, rollout, *, cfg: Config):
     else:
         lam = projected_multiplier(state, batch, cfg)
     alpha3, run_max = duals["alpha3"], duals["alpha3_running_max"]
-    if cfg.alpha3_adaptive:
-        alpha3, run_max = alpha3_update(
-            alpha3,
-            run_max,
-            jnp.sum(rollout.transitions.safety_cost),
-            rollout.episode_safety_cost,
-            rollout.episodes_ended,
-            hp.alpha3_max,
-            cfg.alpha3_rule,
-        )
+    if cfg.alpha3_adaptive and cfg.alpha3_rule == "thesis":
+        seen = jnp.sum(rollout.transitions.safety_cost) > 0
+        alpha3 = LY.alpha3_thesis(alpha3, seen, hp.alpha3_max)
+    elif cfg.alpha3_adaptive:
+        ep_cost, ended = rollout.episode_safety_cost, rollout.episodes_ended
+        alpha3, run_max = LY.alpha3_code(alpha3, run_max, ep_cost, ended, hp.alpha3_max)
     new = {"lagrange_multiplier": lam, "alpha3": alpha3, "alpha3_running_max": run_max}
     metrics = {M.LAGRANGE_MULTIPLIER: lam, M.ALPHA3: alpha3}
     return new, metrics

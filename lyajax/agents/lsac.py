@@ -276,9 +276,8 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     edge_keys = jax.random.split(k_edge, ed.obs.shape[0])
     a_edge, _ = C.actor_sample_batch(edge_keys, actor, ed.next_obs, act_fn)
     l_next_e = l_batch(frozen, ed.next_obs, a_edge)
-    delta = LY.lyapunov_delta(
-        l_next_e, l_batch(frozen, ed.obs, ed.action), ed.safety_cost, hp.alpha3
-    )
+    l_e = l_batch(frozen, ed.obs, ed.action)
+    delta = LY.decrease_condition(l_next_e, l_e, ed.safety_cost, hp.alpha3)
     ready = batch.edge_ready.astype(jnp.float32)
     lam = ready * jnp.exp(log_lag)
     pi_loss = sac_loss + jax.lax.stop_gradient(lam) * delta

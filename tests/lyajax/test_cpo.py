@@ -11,6 +11,7 @@ import pytest
 from lyajax import algos
 from lyajax.agents import cpo, lcpo
 from lyajax.agents import onpolicy_common as opc
+from lyajax.losses import lyapunov as LY
 from lyajax.losses import trust_region as tr
 
 # --- configs -----------------------------------------------------------------------
@@ -52,7 +53,7 @@ def test_registry_and_defaults():
 
 def test_alpha3_follows_eq_4_13_step_by_step():
     flags = [True, False, True, True, False] + [True] * 60 + [False] * 3
-    step = jax.jit(lcpo.next_alpha3)
+    step = jax.jit(LY.alpha3_thesis)  # LCPO's eq. (4-13) step
     a, a_ref = jnp.float32(1e-9), 1e-9
     for f in flags:
         a = step(a, jnp.bool_(f), jnp.float32(0.2))

@@ -23,7 +23,7 @@ from lyajax.types import OffPolicyBatch, Transition
 def test_hand_computed_elementary_losses():
     l_next, l_sa = jnp.array([1.0, 3.0]), jnp.array([2.0, 2.0])
     cost = jnp.array([1.0, 0.0])
-    delta = LY.lyapunov_delta(l_next, l_sa, cost, jnp.float32(0.5))
+    delta = LY.decrease_condition(l_next, l_sa, cost, jnp.float32(0.5))
     assert float(delta) == pytest.approx(((1 - 2 + 0.5) + (3 - 2 + 0)) / 2)  # 0.25
     logp = jnp.array([-1.0, -3.0])
     actor = LY.lac_actor_loss(jnp.float32(0.8), delta, jnp.float32(0.5), logp)
@@ -51,7 +51,7 @@ def test_lyapunov_targets():
 
 def test_delta_gradient_flows_only_through_next_term():
     args = (jnp.array([1.0, 3.0]), jnp.array([2.0, 2.0]), jnp.array([1.0, 0.0]), 0.5)
-    g_next, g_sa = jax.grad(LY.lyapunov_delta, argnums=(0, 1))(*args)
+    g_next, g_sa = jax.grad(LY.decrease_condition, argnums=(0, 1))(*args)
     np.testing.assert_allclose(g_next, [0.5, 0.5])
     np.testing.assert_allclose(g_sa, [0.0, 0.0])
 

@@ -9,13 +9,17 @@ import numpy as np
 import pytest
 
 from lyajax.agents import lppo
+from lyajax.losses import lyapunov as LY
 
 
 def _run_schedule(rule, sums, ep_costs, ended, alpha3=1e-9, bound=0.2):
     a, m = jnp.float32(alpha3), jnp.float32(0.0)
     out = []
     for s, e, n in zip(sums, ep_costs, ended):
-        a, m = lppo.alpha3_update(a, m, jnp.float32(s), jnp.float32(e), jnp.float32(n), bound, rule)
+        if rule == "thesis":
+            a = LY.alpha3_thesis(a, jnp.float32(s) > 0, bound)
+        else:
+            a, m = LY.alpha3_code(a, m, jnp.float32(e), jnp.float32(n), bound)
         out.append(float(a))
     return out
 
@@ -53,12 +57,17 @@ def test_alpha3_code_rule_step_by_step():
     assert expected[2] == pytest.approx(expected[1] * 1.01)  # 9.0 ignored: no episode ended
 
 
+def delta(r, l_s, l_next, b, alpha3, clip_eps=None):
+    """LPPO's eq. (4-12) term: the policy-gradient form of the one decrease condition."""
+    return LY.decrease_condition(l_next, l_s, b, alpha3, ratio=r, clip_eps=clip_eps)
+
+
 def test_lyapunov_delta_value_and_stop_gradients():
     r = jnp.array([1.0, 2.0])
     l_s, l_next, b = jnp.array([1.0, 3.0]), jnp.array([2.0, 1.0]), jnp.array([0.5, 1.0])
-    d = lppo.lyapunov_delta(r, l_s, l_next, b, 0.5)
+    d = delta(r, l_s, l_next, b, 0.5)
     assert float(d) == pytest.approx(np.mean([1 * 2 - 1 + 0.25, 2 * 1 - 3 + 0.5]))
-    g_r, g_ls, g_ln = jax.grad(lppo.lyapunov_delta, argnums=(0, 1, 2))(r, l_s, l_next, b, 0.5)
+    g_r, g_ls, g_ln = jax.grad(delta, argnums=(0, 1, 2))(r, l_s, l_next, b, 0.5)
     np.testing.assert_allclose(np.asarray(g_r), np.asarray(l_next) / 2)  # only r carries grad
     assert np.all(np.asarray(g_ls) == 0) and np.all(np.asarray(g_ln) == 0)
 
@@ -127,13 +136,13 @@ def test_clipped_lyapunov_ratio_by_hand():
     r = jnp.array([0.5, 1.5, 1.1, 0.5])
     l_next = jnp.array([2.0, 2.0, 2.0, -1.0])
     l_s, b = jnp.zeros(4), jnp.zeros(4)
-    d = lppo.lyapunov_delta(r, l_s, l_next, b, 0.0, clip_eps=0.2)
+    d = delta(r, l_s, l_next, b, 0.0, clip_eps=0.2)
     # 0.5*2 -> clipped 0.8*2 (no grad); 1.5*2 kept (grad); 1.1*2 kept; 0.5*-1 kept (grad)
     assert float(d) == pytest.approx(np.mean([1.6, 3.0, 2.2, -0.5]))
-    g = jax.grad(lambda rr: lppo.lyapunov_delta(rr, l_s, l_next, b, 0.0, clip_eps=0.2))(r)
+    g = jax.grad(lambda rr: delta(rr, l_s, l_next, b, 0.0, clip_eps=0.2))(r)
     np.testing.assert_allclose(np.asarray(g), np.array([0.0, 2.0, 2.0, -1.0]) / 4)
     # without clip_eps, eq. (4-12) as written
-    d0 = lppo.lyapunov_delta(r, l_s, l_next, b, 0.0)
+    d0 = delta(r, l_s, l_next, b, 0.0)
     assert float(d0) == pytest.approx(np.mean(np.asarray(r * l_next)))
 
 
