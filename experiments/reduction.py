@@ -46,12 +46,13 @@ METRICS = ("eval/return", "eval/cost", "eval/length")
 def build(steps: int, quick: bool):
     """``(trainer, agent_config, train_config)`` of the DDPG run with the group-lasso wrapper."""
     import envs_jax
+    from lyajax import algos
     from lyajax.agents import ddpg
     from lyajax.train.off_policy import make_train
 
     env, params = envs_jax.make(ENV, **({"max_steps": 100} if quick else {}))
     agent_cfg = dataclasses.replace(ddpg.default_config(ENV), actor_hidden=ACTOR)
-    loop = ddpg.default_train_config(ENV)
+    loop = algos.loop_config("ddpg", ENV)
     change = {"total_steps": steps}
     if quick:
         change |= {"eval_every": steps // 2, "eval_episodes": 2, "warmup_steps": 200,

@@ -58,25 +58,19 @@ def _trainer_factory(family: str):
     return importlib.import_module(f"lyajax.train.{family}").make_train
 
 
-def _default_configs(mod: Any, env_name: str, family: str) -> dict:
+def _default_configs(algo: str, mod: Any, env_name: str) -> dict:
     """Config sections ``{"agent": ..., "train": ...}`` of an algorithm on an env.
 
-    ``agent`` is ``mod.default_config(env_name)`` (thesis tables). ``train`` is the loop
-    config: the agent module's ``default_train_config(env_name)`` or
-    ``default_trainer_config()`` if it has one (e.g. CPO's 10 000 steps per iteration,
-    notes §1.8), else the family's config class with its defaults
-    (``lyajax.train.off_policy.OffPolicyConfig`` / ``on_policy.OnPolicyConfig``).
+    ``agent`` is ``mod.default_config(env_name)`` (thesis tables); ``train`` is the
+    algorithm's loop config, :func:`lyajax.algos.loop_config`, with parallel envs per seed
+    on the costly envs (the MJX tasks and brax envs).
     """
-    configs = {"agent": mod.default_config(env_name)}
-    if hasattr(mod, "default_train_config"):
-        configs["train"] = mod.default_train_config(env_name)
-    elif hasattr(mod, "default_trainer_config"):
-        configs["train"] = mod.default_trainer_config()
-    else:
-        train_mod = importlib.import_module(f"lyajax.train.{family}")
-        cls = "".join(w.capitalize() for w in family.split("_")) + "Config"
-        configs["train"] = getattr(train_mod, cls)()
-    return configs
+    from envs_jax.mjx import NAMES as MJX_NAMES
+    from lyajax import algos
+
+    costly = env_name in MJX_NAMES or env_name.startswith("brax:")
+    train = algos.loop_config(algo, env_name, costly=costly)
+    return {"agent": mod.default_config(env_name), "train": train}
 
 
 _BUILT: dict[str, Built] = {}
@@ -97,7 +91,7 @@ def _assemble(algo: str, env_name: str, sets: Sequence[str], steps: int | None) 
         raise ValueError(
             f"unknown environment {env_name!r}{hint}; known: {', '.join(envs_jax.names())}"
         )
-    configs = _default_configs(mod, env_name, mod.FAMILY)
+    configs = _default_configs(algo, mod, env_name)
     changes, env_overrides = parse_sets(sets, configs)
     if steps is not None:
         if not 1 <= steps <= INT32_MAX:

@@ -82,15 +82,19 @@ class _FakeEnv:
 FAKE = types.SimpleNamespace(
     FAMILY="fake",
     default_config=lambda env_name: FakeConfig(),
-    default_train_config=lambda env_name: FakeLoopConfig(),
     make=lambda obs_size, action_size, config: config,
 )
 
 
 @pytest.fixture
 def fake(monkeypatch):
-    real_module = algos.module
+    real_module, real_loop = algos.module, algos.loop_config
     monkeypatch.setattr(algos, "module", lambda n: FAKE if n == "fake" else real_module(n))
+    monkeypatch.setattr(
+        algos,
+        "loop_config",
+        lambda n, env, **kw: FakeLoopConfig() if n == "fake" else real_loop(n, env, **kw),
+    )
     monkeypatch.setattr(cli, "_trainer_factory", lambda family: _fake_make_train)
     if "fake-env" not in registry._REGISTRY:
         registry.names()

@@ -41,7 +41,7 @@ Choices between the thesis and the original code (DESIGN.md §2):
   d = 0 (CPO config), Fisher products on the full batch (``fvp_subsample = 1``; the code's
   0.2 is available).
 - Batch: the code's 10 000 env steps per iteration is an on-policy trainer setting
-  (``num_envs x unroll_length``), see :func:`default_trainer_config`.
+  (``num_envs x unroll_length``), see :data:`lyajax.algos.LOOP_DEFAULTS`.
 """
 
 from __future__ import annotations
@@ -125,15 +125,6 @@ def default_config(env_name: str = "") -> Config:
     """CPO defaults; the thesis gives no per-env CPO table, so they are env-independent."""
     del env_name
     return Config()
-
-
-def default_trainer_config(**overrides: Any):
-    """On-policy loop settings of the code: 10 000 env steps per iteration (notes §1.8)."""
-    from lyajax.train.on_policy import OnPolicyConfig
-
-    base = dict(num_envs=10, unroll_length=1000)
-    base.update(overrides)
-    return OnPolicyConfig(**base)
 
 
 # --- shared pieces (also used by LCPO) ------------------------------------------------

@@ -121,14 +121,6 @@ def default_config(env_name: str, *, lyapunov: str = "value", source: str = "the
     return Config(**kw)
 
 
-def default_train_config(env_name: str):
-    """The off-policy loop's defaults (k = 100, m = 50, batch 256; notes §1.0), with
-    parallel envs per seed on MJX tasks (``lyajax.train.defaults``; ``num_envs=1`` = thesis)."""
-    from lyajax.train import defaults
-
-    return defaults.off_policy_config(env_name)
-
-
 class LACState(NamedTuple):
     actor: Any
     lyapunov: Any

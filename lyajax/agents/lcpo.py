@@ -89,9 +89,6 @@ def default_config(env_name: str = "") -> Config:
     return Config()
 
 
-default_trainer_config = cpo.default_trainer_config
-
-
 def unfinished_path_cost(safety_cost: jax.Array, done: jax.Array) -> jax.Array:
     """``[]`` bool: any ``b > 0`` after the last episode end of some env (``[T, N]`` inputs).
 

@@ -118,13 +118,6 @@ def default_config(env_name: str, *, objective: str | None = None) -> Config:
     return Config(objective=objective or C.default_objective(env_name))
 
 
-def default_train_config(env_name: str):
-    """The LSAC loop (k = 100, m = 50, D_c of 1e6, 256 min; notes §1.4) - same edge rule."""
-    from lyajax.agents import lsac
-
-    return lsac.default_train_config(env_name)
-
-
 class LDDPGState(NamedTuple):
     actor: Any
     critic: Any

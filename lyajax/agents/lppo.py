@@ -131,14 +131,6 @@ def default_config(env_name: str) -> Config:
     return Config(alpha3_max=bound, **ppo.table_5_1(env_name))
 
 
-def default_train_config(env_name: str):
-    """The on-policy loop's defaults (2048 transitions per update, baselines PPO2), with
-    32 envs x 64 steps per seed on MJX tasks (``lyajax.train.defaults``)."""
-    from lyajax.train import defaults
-
-    return defaults.on_policy_config(env_name)
-
-
 # --- the ppo.Hooks of LPPO (module-level; ``make`` binds ``cfg``) ----------------------
 
 

@@ -139,20 +139,6 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
     return Config(lyapunov=kind, target_entropy=ent, alpha3=alpha3)
 
 
-def default_train_config(env_name: str):
-    """Loop settings of the code (notes §1.0/§1.4): k = 100, m = 50, D_c of 1e6, 256 min.
-
-    Budget: 6e5 env steps for CartPole (notes §2.2), 1e6 otherwise (notes §2.3-2.5 vary).
-    Parallel envs per seed on MJX tasks (``lyajax.train.defaults``; ``num_envs=1`` = thesis).
-    """
-    from lyajax.train import defaults
-
-    total = 600_000 if "cartpole" in env_name else 1_000_000
-    return defaults.off_policy_config(
-        env_name, total_steps=total, edge_buffer_size=1_000_000, edge_min_size=256
-    )
-
-
 class SafeSACState(NamedTuple):
     """State of LSAC and SSAC. ``safety_critic`` is L_c (LSAC) or Q_c (SSAC)."""
 

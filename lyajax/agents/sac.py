@@ -86,14 +86,6 @@ def default_config(env_name: str, *, source: str = "thesis", objective: str | No
     return Config(objective=obj, target_entropy=ent)
 
 
-def default_train_config(env_name: str):
-    """The off-policy loop's defaults (k = 100, m = 50, batch 256; notes §1.0), with
-    parallel envs per seed on MJX tasks (``lyajax.train.defaults``; ``num_envs=1`` = thesis)."""
-    from lyajax.train import defaults
-
-    return defaults.off_policy_config(env_name)
-
-
 class SACState(NamedTuple):
     actor: Any
     critic: Any

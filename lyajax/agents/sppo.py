@@ -64,14 +64,6 @@ def default_config(env_name: str) -> Config:
     return Config(**ppo.table_5_1(env_name))
 
 
-def default_train_config(env_name: str):
-    """The on-policy loop's defaults (2048 transitions per update, baselines PPO2), with
-    32 envs x 64 steps per seed on MJX tasks (``lyajax.train.defaults``)."""
-    from lyajax.train import defaults
-
-    return defaults.on_policy_config(env_name)
-
-
 def safety_surrogate(r, safety_adv, clip_eps, clip: bool):
     """Batch mean of ``r A_c`` (eq. 4-16), or the code's pessimistic clipped max."""
     adv = jax.lax.stop_gradient(safety_adv)

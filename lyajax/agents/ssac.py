@@ -102,15 +102,6 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
     return Config(target_entropy=row[1] if row else None)
 
 
-def default_train_config(env_name: str):
-    """Loop settings of the code (notes §1.0/§1.5): k = 100, m = 50, no edge buffer; parallel
-    envs per seed on MJX tasks (``lyajax.train.defaults``; ``num_envs=1`` = thesis)."""
-    from lyajax.train import defaults
-
-    total = 600_000 if "cartpole" in env_name else 1_000_000
-    return defaults.off_policy_config(env_name, total_steps=total)
-
-
 def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch):
     """Sum of the SSAC losses and the metrics (module docstring); pure, for tests too.
 

@@ -1,6 +1,6 @@
 """Env-dependent loop defaults: parallel envs per seed on costly envs (DESIGN.md §8).
 
-The agents' ``default_train_config(env_name)`` build their loop config here, so that
+:func:`lyajax.algos.loop_config` builds every algorithm's loop config here, so that
 ``lyajax train`` on an MJX task collects from several envs per seed while keeping what the
 thesis fixes per update. Everything else (classic envs) keeps the thesis-exact single env.
 
@@ -34,6 +34,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from lyajax.train.off_policy import OffPolicyConfig
+from lyajax.train.on_policy import OnPolicyConfig
+
 #: Parallel envs per seed of the off-policy loop on costly envs (module docstring).
 OFF_POLICY_ENVS = 20
 #: Parallel envs per seed and unroll length of the on-policy loop on costly envs.
@@ -41,32 +44,15 @@ ON_POLICY_ENVS = 32
 ON_POLICY_UNROLL = 64
 
 
-def costly(env_name: str) -> bool:
-    """Whether ``env_name`` is a costly env (an MJX task or a ``brax:`` env).
-
-    Decided by name so that building a default config never loads a MuJoCo model.
-    """
-    from envs_jax.mjx import NAMES
-
-    return env_name in NAMES or env_name.startswith("brax:")
-
-
-def off_policy_config(env_name: str, **fields: Any):
-    """An ``OffPolicyConfig`` with ``fields``, plus N parallel envs on costly envs.
-
-    ``fields`` win over the parallel default (an explicit ``num_envs`` is kept).
-    """
-    from lyajax.train.off_policy import OffPolicyConfig
-
-    base = {"num_envs": OFF_POLICY_ENVS} if costly(env_name) else {}
+def off_policy_config(costly: bool, **fields: Any) -> OffPolicyConfig:
+    """An ``OffPolicyConfig`` with ``fields``, plus N parallel envs if ``costly`` (an MJX
+    task or a brax env). ``fields`` win over the parallel default (an explicit
+    ``num_envs`` is kept)."""
+    base = {"num_envs": OFF_POLICY_ENVS} if costly else {}
     return OffPolicyConfig(**(base | fields))
 
 
-def on_policy_config(env_name: str, **fields: Any):
-    """An ``OnPolicyConfig`` with ``fields``, plus N envs x T steps on costly envs."""
-    from lyajax.train.on_policy import OnPolicyConfig
-
-    base = {}
-    if costly(env_name):
-        base = {"num_envs": ON_POLICY_ENVS, "unroll_length": ON_POLICY_UNROLL}
+def on_policy_config(costly: bool, **fields: Any) -> OnPolicyConfig:
+    """An ``OnPolicyConfig`` with ``fields``, plus N envs x T steps if ``costly``."""
+    base = {"num_envs": ON_POLICY_ENVS, "unroll_length": ON_POLICY_UNROLL} if costly else {}
     return OnPolicyConfig(**(base | fields))

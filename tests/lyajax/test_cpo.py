@@ -3,6 +3,8 @@
 Smoke and learning runs through the on-policy trainer: ``test_learning_cpo.py``.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -44,7 +46,9 @@ def test_registry_and_defaults():
         hp = cfg.hparams()
         assert all(jnp.asarray(v).dtype == jnp.float32 for v in hp)
     assert lcpo.default_config("point-circle").alpha3_max == 0.2
-    tc = cpo.default_trainer_config(total_steps=100_000, eval_every=10_000)
+    tc = dataclasses.replace(
+        algos.loop_config("cpo", "point-circle"), total_steps=100_000, eval_every=10_000
+    )
     assert tc.steps_per_iteration == 10_000  # notes §1.8 batch
 
 

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from lyajax import algos
 from lyajax import metrics as M
 from lyajax.agents import common as C
 from lyajax.agents import ddpg, lddpg
@@ -185,4 +186,4 @@ def test_config_validation():
         lddpg.Config(lr_lagrange=2.0)
     assert ddpg.default_config("cartpole-safe").objective == "reward"
     assert ddpg.default_config("cartpole-cost", source="han").noise_std == 1.0
-    assert lddpg.default_train_config("cartpole-safe").edge_buffer_size > 0
+    assert algos.loop_config("lddpg", "cartpole-safe").edge_buffer_size > 0

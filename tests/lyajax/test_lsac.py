@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from lyajax import algos
 from lyajax import metrics as M
 from lyajax.agents import lsac
 from lyajax.types import OffPolicyBatch, Transition
@@ -218,7 +219,7 @@ def test_default_config_follows_table_5_2():
     assert (pc.lyapunov, pc.target_entropy, pc.alpha3) == ("cost", -2.0, 0.8)
     code = lsac.default_config("cartpole-safe", source="code")
     assert (code.lagrange_init, code.lagrange_max, code.activation) == (0.8, 80.0, "relu")
-    tc = lsac.default_train_config("cartpole-safe")
+    tc = algos.loop_config("lsac", "cartpole-safe")
     assert tc.edge_buffer_size > 0 and tc.edge_min_size == 256
     hp = lsac.Config(target_entropy=None).hparams(action_size=3)
     assert float(hp.target_entropy) == -3.0
