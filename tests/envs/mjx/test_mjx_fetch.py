@@ -271,9 +271,14 @@ def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table():
     assert max(drift) < FREE_DRIFT_M
 
 
+@pytest.mark.heavy
 def test_refresh_kinematics_gives_what_mj_forward_gives_the_task():
     """After the finger reset the step recomputes only positions and velocities instead of a
-    whole ``mjx.forward``; the fields the task reads are those of ``mjx.forward``."""
+    whole ``mjx.forward``; the fields the task reads are those of ``mjx.forward``.
+
+    Heavy (a whole ``mjx.forward`` of the fingers model compiled on its own: ~3 minutes of
+    the 2-core CI machine); the fingers-variant tests above step through the same
+    ``refresh_kinematics`` against CPU MuJoCo in every CI run."""
     from mujoco import mjx
 
     env = fetch_reach.FetchReach(contacts="fingers")
