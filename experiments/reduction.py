@@ -6,6 +6,11 @@ the middle (``cartpole-cost``), group lasso on the middle three weight matrices
 reports compression ratios (zero weights / weights) of 50.56 / 46.17 / 83.62 % for the
 three layers "almost without any performance degradation", and gives neither lambda1,
 lambda2 nor the training budget; ours are options (defaults below, recorded in the JSON).
+A group's total shrinkage over a run is about lr x lambda x gradient steps; measured on the
+2-core CPU box (2026-12-16, jax 0.10.2, one seed, 10 000 env steps = 4 500 gradient steps,
+lambda = 1, i.e. 1.35): 9.77 / 22.83 / 30.13 % zeros, final cost 67.4 against 44.7
+uncompressed, both balancing the whole 250 steps. The default lambda = 0.1 gives about 1.5
+over the default 100 000 steps (49 500 gradient steps); it is a starting point, not tuned.
 
 One compiled program trains both variants -- the uncompressed actor (lambda = 0, 0) and
 the group-lasso one -- over every seed (``vmap`` over variants x seeds; the penalties are
@@ -20,7 +25,7 @@ Not resumable: one call trains everything (the full default is a single GPU job)
 Usage::
 
     python -m experiments.reduction [--quick] [--seeds 0-4] [--steps 100000]
-        [--lambdas 0.05,0.05] [--results DIR]
+        [--lambdas 0.1,0.1] [--results DIR]
 """
 
 from __future__ import annotations
@@ -139,12 +144,12 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="CPU smoke size (tests)")
     p.add_argument("--seeds", help="default 0-4 (quick: 0-1)")
     p.add_argument("--steps", type=int, help="env steps per seed (default 100000; quick 1000)")
-    p.add_argument("--lambdas", help="lambda1,lambda2 (default 0.05,0.05; quick 150,150)")
+    p.add_argument("--lambdas", help="lambda1,lambda2 (default 0.1,0.1; quick 150,150)")
     p.add_argument("--results", type=Path, default=RESULTS, help="output directory")
     args = p.parse_args(argv)
     seeds = runs.parse_seeds(args.seeds or ("0-1" if args.quick else "0-4"))
     steps = args.steps or (1000 if args.quick else 100_000)
-    text = args.lambdas or ("150,150" if args.quick else "0.05,0.05")
+    text = args.lambdas or ("150,150" if args.quick else "0.1,0.1")
     try:
         lambdas = tuple(float(x) for x in text.split(","))
     except ValueError:
