@@ -153,8 +153,13 @@ def _ball(g: PongGame) -> PongGame:
     hit_cpu = hit_cpu & (rel_cpu >= CPU_REL[0]) & (rel_cpu <= CPU_REL[1])
     dy = jnp.where(hit_agent, bounce_dy(rel_agent), jnp.where(hit_cpu, bounce_dy(rel_cpu), dy))
     dx = jnp.where(hit_agent, -jnp.abs(dx), jnp.where(hit_cpu, jnp.abs(dx), dx))
-    moved = g._replace(ball_x=x + dx, ball_y=y + dy + extra, ball_dx=dx, ball_dy=dy)
-    return jax.tree.map(lambda new, old: jnp.where(g.in_play, new, old), moved, g)
+    live = g.in_play
+    return g._replace(
+        ball_x=jnp.where(live, x + dx, x),
+        ball_y=jnp.where(live, y + dy + extra, y),
+        ball_dx=jnp.where(live, dx, g.ball_dx),
+        ball_dy=jnp.where(live, dy, g.ball_dy),
+    )
 
 
 def _score(g: PongGame, serve_delay: jax.Array) -> tuple[PongGame, jax.Array]:
