@@ -111,3 +111,13 @@ def test_static_field_runs_groups_and_merges_resumably(tmp_path):
     for g in ("group-0", "group-1"):
         assert (out / g / runs.PARAMS).is_file()
     assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0  # finished: no-op
+
+
+def test_eval_refuses_a_swept_run_by_name(tmp_path):
+    d = tmp_path / "r"
+    d.mkdir()
+    runs.write_json(d / runs.CONFIG, {"algo": "lac", "sweep": {"labels": ["a=1", "a=2"]}})
+    from lyajax.evaluation.loading import load_run
+
+    with pytest.raises(ValueError, match="--sweep run \\(2 grid points\\)"):
+        load_run(d)

@@ -50,6 +50,12 @@ class LoadedRun(NamedTuple):
 def read_record(run_dir: Path) -> dict:
     """``config.json`` with the keys an evaluation needs (``RunDirError`` naming a missing one)."""
     record = runs.read_config(run_dir)
+    if "sweep" in record:
+        raise ValueError(
+            f"{run_dir} is a --sweep run ({len(record['sweep']['labels'])} grid points); "
+            "lyajax eval takes runs of one setting: train the point to evaluate on its own "
+            "(--set FIELD=VALUE)"
+        )
     missing = [k for k in REQUIRED if k not in record]
     if missing:
         raise runs.RunDirError(
