@@ -55,6 +55,10 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     runs.atomic_write(path, lambda f: f.write(buf.getvalue().encode()))
 
 
+def _margin(m) -> str:
+    return "none" if m is None else m if isinstance(m, str) else f"{m:.4g}"
+
+
 def summary_lines(record: dict) -> list[str]:
     """The printed table: one line per seed."""
     lines = [
@@ -67,12 +71,11 @@ def summary_lines(record: dict) -> list[str]:
             continue
         adv = s.get("adversarial")
         found = f", search: {adv['violations_found']}/{adv['starts']} violating" if adv else ""
-        m = s["alpha3_margin_pointwise"]
+        pointwise = _margin(s["alpha3_margin_pointwise"])
         lines.append(
             f"  seed {s['seed']}: violation rate {s['violation_rate']:.4f} of {s['checked']}, "
-            f"alpha3 {s['alpha3']:g} margin (pointwise) "
-            f"{'none' if m is None else f'{m:.4g}'}, (expectation) "
-            f"{s['alpha3_margin_expectation']}{found}"
+            f"alpha3 {s['alpha3']:g}, margin per state {pointwise}, in expectation "
+            f"{_margin(s['alpha3_margin_expectation'])}{found}"
         )
     return lines
 

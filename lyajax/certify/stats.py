@@ -12,7 +12,8 @@ and the trained ``alpha3``:
 - alpha3 margins, the largest alpha3 >= ... for which the condition holds on the samples:
   in expectation ``-mean(dL) / mean(c)``; per state ``min_{c > 0} (-dL / c)``, undefined
   (None) when a transition with ``c = 0`` already has ``dL > 0``; a negative margin means
-  that not even alpha3 = 0 holds;
+  that not even alpha3 = 0 holds; ``"unbounded"`` when every alpha3 holds (no cost at all
+  and L never rising);
 - alpha1 = min L/c and alpha2 = max L/c over transitions with ``c > c_min`` (eq. A-3 /
   A-8 on the samples);
 - MSS only: the bound A-7 ``J_c <= alpha2 (1 - gamma) / (alpha1 gamma (1 + alpha3 - gamma))
@@ -46,9 +47,10 @@ def margins(d_l: np.ndarray, c: np.ndarray) -> dict:
         pointwise = float(np.min(-d_l[~zero] / c[~zero]))
     else:
         pointwise = np.inf
+    show = lambda m: None if m is None else ("unbounded" if np.isposinf(m) else float(m))
     return {
-        "alpha3_margin_expectation": None if expectation is None else _f(expectation),
-        "alpha3_margin_pointwise": None if pointwise is None else _f(pointwise),
+        "alpha3_margin_expectation": show(expectation),
+        "alpha3_margin_pointwise": show(pointwise),
     }
 
 
