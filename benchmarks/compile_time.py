@@ -3,7 +3,7 @@
 Rows (``--modes``): ``lower`` and XLA ``compile`` seconds of ``jit(vmap(train))`` for PPO on
 ``--env`` with the trainer's ``reset_mode`` ``per_step`` or ``per_iteration``, and with the
 ``TraceOnce`` env wrapper the trainers apply switched off (``per_iteration-no-trace-once``:
-``envs_jax.wrappers.trace_once`` replaced by the identity for that row only), so the effect
+``lyajax.train.trace_once.trace_once`` replaced by the identity for that row only), so the effect
 of each piece shows separately. ``--cache`` adds two identical ``lyajax train`` processes
 (small SAC on ``cartpole-cost``) sharing one ``--compile-cache`` directory: the compile time
 each prints, cold and warm.
@@ -25,9 +25,8 @@ import jax
 
 from benchmarks import common
 from benchmarks.onpolicy import make_env
-from envs_jax import wrappers
 from lyajax import algos
-from lyajax.train import on_policy
+from lyajax.train import on_policy, trace_once
 
 MODES = ("per_step", "per_iteration", "per_iteration-no-trace-once")
 
@@ -41,9 +40,9 @@ def trainer_compile(env, params, mode: str, num_envs: int) -> dict:
         eval_every=num_envs * 16, eval_episodes=16, eval_max_steps=20,
         reset_mode=mode.split("-")[0],
     )  # fmt: skip
-    real = wrappers.trace_once
+    real = trace_once.trace_once
     if mode.endswith("no-trace-once"):
-        wrappers.trace_once = lambda e: e
+        trace_once.trace_once = lambda e: e
     try:
         trainer = on_policy.make_train(env, params, agent, loop)
         keys = jax.random.split(jax.random.key(0), 1)
@@ -53,7 +52,7 @@ def trainer_compile(env, params, mode: str, num_envs: int) -> dict:
         lowered.compile()
         t2 = time.perf_counter()
     finally:
-        wrappers.trace_once = real
+        trace_once.trace_once = real
     return {"mode": mode, "num_envs": num_envs, "lower_s": t1 - t0, "compile_s": t2 - t1}
 
 

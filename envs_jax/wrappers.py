@@ -1,4 +1,4 @@
-"""Environment wrappers: TimeLimit, ActionRepeat, impulse and periodic disturbances, TraceOnce.
+"""Environment wrappers: TimeLimit, ActionRepeat, impulse and periodic disturbances.
 
 A wrapper is itself an env (same protocol) and forwards unknown attributes to the
 wrapped env, so ``env.unwrapped`` style access works through ``.env``.
@@ -127,33 +127,3 @@ class PeriodicDisturbance(Wrapper):
         axis = jnp.ones_like(jnp.asarray(params.disturbance, jnp.float32))
         d = self.magnitude * jnp.sin(2.0 * jnp.pi * t / self.period + self.phase) * axis
         return self.env.step(key, state, action, params._replace(disturbance=d))
-
-
-class TraceOnce(Wrapper):
-    """``step`` and ``reset`` under ``jax.jit``, so one traced program traces each ONCE.
-
-    A training program calls the env's step in its rollout and again in its evaluation
-    (and the reset in several places); without this every call site re-runs the Python
-    of the step (for an MJX robot: the whole physics pipeline) while tracing. With it the
-    inner ``jit`` hits JAX's trace cache at the second call site with the same per-env
-    shapes (``vmap`` batches the cached jaxpr), and XLA inlines it, so the numbers are
-    unchanged. Measured on the 2-core CPU for PPO on brax's MJX ant (128 envs,
-    ``benchmarks/compile_time.py``): lowering 11.6 s -> 5.7 s, XLA compile 30.6 s -> 29.5 s.
-    The trainers apply it themselves (``lyajax.train.loop_parts.LoopSpec``).
-    """
-
-    def __init__(self, env: Any):
-        super().__init__(env)
-        self._step = jax.jit(env.step)
-        self._reset = jax.jit(env.reset)
-
-    def reset(self, key: jax.Array, params: Any) -> EnvState:
-        return self._reset(key, params)
-
-    def step(self, key: jax.Array, state: EnvState, action: jax.Array, params: Any) -> EnvState:
-        return self._step(key, state, action, params)
-
-
-def trace_once(env: Any) -> Any:
-    """``env`` wrapped in :class:`TraceOnce` unless it already is."""
-    return env if isinstance(env, TraceOnce) else TraceOnce(env)

@@ -18,9 +18,9 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from envs_jax import wrappers
 from lyajax import metrics as M
 from lyajax import rollout
+from lyajax.train import trace_once
 from lyajax.types import Agent, Trainer
 
 # Per-step means of the three env signals, reported by both loops (lyajax.train.metrics).
@@ -32,7 +32,8 @@ class LoopSpec:
     """What a trainer closes over: static Python objects, never traced as a pytree.
 
     Attributes:
-        env: an env with the protocol of DESIGN.md §4 (stored wrapped in ``TraceOnce``).
+        env: an env with the protocol of DESIGN.md §4 (stored wrapped in
+            :class:`lyajax.train.trace_once.TraceOnce`).
         env_params: its params (training and evaluation envs).
         agent: the :class:`lyajax.types.Agent`.
         config: the loop's static config (``OffPolicyConfig`` / ``OnPolicyConfig``).
@@ -46,9 +47,9 @@ class LoopSpec:
     hparams: Any = None
 
     def __post_init__(self):
-        # every trainer steps the env through TraceOnce (envs_jax.wrappers), so each call
-        # site of step / reset in the program reuses one trace
-        object.__setattr__(self, "env", wrappers.trace_once(self.env))
+        # every trainer steps the env through TraceOnce, so each call site of step / reset
+        # in the program reuses one trace
+        object.__setattr__(self, "env", trace_once.trace_once(self.env))
 
 
 def init_agent_and_envs(spec: LoopSpec, key: jax.Array, hp: Any, num_envs: int):

@@ -15,8 +15,6 @@ from envs_jax.wrappers import (
     ImpulseDisturbance,
     PeriodicDisturbance,
     TimeLimit,
-    TraceOnce,
-    trace_once,
 )
 
 KEY = jax.random.key(0)
@@ -145,43 +143,3 @@ def test_periodic_disturbance_is_a_sine_of_the_step_index(cartpole, raw_step):
         st = got
     with pytest.raises(ValueError, match="period must be > 0"):
         PeriodicDisturbance(env, 1.0, 0.0)
-
-
-def test_trace_once_traces_each_call_site_once_and_changes_no_number(cartpole):
-    """Two vmapped call sites (different batch sizes) in one traced program: the raw env's
-    step runs its Python twice, the TraceOnce wrapper's once; steps, resets and forwarded
-    attributes equal the raw env's."""
-    env, params = cartpole
-    calls = {"n": 0}
-
-    class Counting(envs_jax.wrappers.Wrapper):
-        def step(self, key, state, action, params):
-            calls["n"] += 1
-            return self.env.step(key, state, action, params)
-
-    def two_sites(e):
-        def program(key):
-            out = []
-            for n in (3, 5):  # e.g. a training rollout and an evaluation
-                keys = jax.random.split(key, n)
-                st = jax.vmap(e.reset, in_axes=(0, None))(keys, params)
-                st = jax.vmap(e.step, in_axes=(0, 0, 0, None))(keys, st, jnp.ones((n, 1)), params)
-                out.append(st.obs)
-            return out
-
-        calls["n"] = 0
-        result = jax.jit(program)(KEY)
-        return calls["n"], result
-
-    n_raw, raw = two_sites(Counting(env))
-    n_once, once = two_sites(TraceOnce(Counting(env)))
-    assert (n_raw, n_once) == (2, 1)
-    for a, b in zip(raw, once):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    wrapped = trace_once(env)
-    assert trace_once(wrapped) is wrapped
-    assert (wrapped.obs_size, wrapped.action_size, wrapped.unwrapped) == (
-        env.obs_size,
-        env.action_size,
-        env,
-    )
