@@ -115,6 +115,8 @@ def seed_statistics(
     discount = gamma ** np.arange(signal.shape[1])
     out["discounted_cost"] = float(np.mean(np.sum(signal * alive * discount, axis=1)))
     out["mean_first_cost"] = float(np.mean(first))
+    out["episode_length_mean"] = float(np.mean(alive.sum(1)))
+    out["episode_cost_mean"] = float(np.mean(np.sum(signal * alive, axis=1)))
     if n == 0:
         out["note"] = "no transition in the checked set (UUB: the policy never left the safe set)"
         return out

@@ -71,6 +71,7 @@ def test_exact_lyapunov_function_holds_with_the_analytic_margin(certificate):
     record, arrays = certificate
     s0 = record["seeds"][0]
     assert s0["checked"] == s0["transitions"] == 64 * Linear.max_steps
+    assert s0["episode_length_mean"] == Linear.max_steps
     assert s0["violation_rate"] == 0.0 and s0["holds_in_expectation"]
     # residual = (alpha3 - 1) c exactly: both margins are 1 (float32 rounding only)
     assert s0["alpha3_margin_pointwise"] == pytest.approx(1.0, abs=2e-3)
