@@ -19,7 +19,7 @@ parameters, then applies them (the code's single ``sess.run``, notes §1.0):
 
 Choices (thesis default vs code, DESIGN.md §2): activation tanh (§5-3-2) vs relu (code);
 widths 256-256 (§5-3-2) vs 64-64 (HAN); Lyapunov head sum of squares of a 16-unit ReLU
-layer (LAC paper / HAN, the issue's default) vs linear (GLC); gamma 0.99 (Table 5-3) vs
+layer (LAC paper / HAN, the default here) vs linear (GLC); gamma 0.99 (Table 5-3) vs
 0.995 (code); alpha3 from Table 5-3 (CartPole 1.0 value / 0.8 cost); lambda0 = 1 (code),
 alpha0 = 1 (GLC code; HAN uses 2); a' for the value target from the target actor (code).
 """

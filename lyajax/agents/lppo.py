@@ -40,25 +40,8 @@ Choices, thesis (default) vs original code (named option):
   last 100 episodes) exceeds its running maximum (initially 0), which is then updated, and
   ALWAYS also x1.01. ``alpha3_adaptive=False`` holds alpha3 at the bound.
 
-Small budgets (measured on point-circle, CPU, 160k steps, 16 envs, 20 deterministic
-evaluation episodes; "zero" = final ``eval/safety_cost`` exactly 0):
-
-- thesis defaults (2048 steps per iteration): 1 of 2 seeds zero (other 83). alpha3 needs
-  ~50 iterations to climb from 1e-9 to 0.8 (eq. 4-13), a third of this budget, and
-  lambda (rate 0.05) hardly leaves 1 meanwhile; ``"log_adam"``: 0 of 2 (lambda 0.9-1.2).
-  At 480k steps the thesis defaults give 0 of 4 seeds zero (final costs 0.002-6, no
-  violation in 2 of 4, lambda 1-1.9): a GPU run at the code's 5e6 steps is the open check.
-- unclipped, 1024 steps per iteration: ``lagrange_lr`` 0.5, 2 or 5 lets lambda reach
-  30-170 with approx KL up to 5.5 and violations left.
-- ``clip_lyapunov_ratio=True``, ``lagrange_lr=0.2``, 16 envs x 64 steps, 16 minibatches
-  (the recipe of ``tests/lyajax/test_learning_on_policy.py``): 7 of 8 seeds zero with no
-  violation (the 8th ends at 40); ``lagrange_lr`` 0.5: 6 of 8 (2048 steps per
-  iteration: 6 of 8); 0.1: 2 of 4; a constant lambda of 20: 0 of 4 (a larger lambda
-  is not simply better: it widens the policy, entropy 2.8 -> 4.5). At 320k steps the
-  same recipe keeps violations away (6 of 8 seeds) but settles at a small positive cost
-  (0.05-0.8) near the |x| = 2.4 edge, as a Lagrangian equilibrium would.
-- tried and dropped: a baseline ``r (L(s') - L(s))`` in the policy term (0 of 4 zero) and
-  a lambda term that cannot move the log-std (0 of 8).
+Measurements of these choices at small budgets (Point-Circle, CPU): experiments/RESULTS.md,
+"LPPO at small budgets".
 """
 
 from __future__ import annotations

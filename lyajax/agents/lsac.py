@@ -20,7 +20,7 @@ code's single ``sess.run``, notes §1.0; as :mod:`lyajax.agents.sac` and ``lac``
   so that lambda stays in [lagrange_min, lagrange_max] without wind-up
   (:mod:`lyajax.losses.lagrangian`). Thesis Algorithm 3 writes ``lambda <- max(0, lambda +
   a_lambda L_lambda)`` (projected ascent on lambda itself); the log form with a clip is the
-  original code's (notes §1.4) and what the issue asks for - chosen here, and the only form
+  original code's (notes §1.4) - chosen here, and the only form
   LSAC implements (LDDPG implements the projected one);
 - alpha: eq. (4-6) in log space.
 
