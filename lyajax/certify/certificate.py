@@ -76,16 +76,9 @@ def certify_policy(
     Raises:
         ValueError: bad option values, NaN in the critic, an env that cannot be searched.
     """
-    if episodes < 1:
-        raise ValueError(f"--episodes {episodes}: must be >= 1")
-    for name, v in (("starts", starts), ("search_steps", search_steps), ("grid", grid)):
-        if adversarial and v < 1:
-            raise ValueError(f"{name} = {v}: must be >= 1")
-    if not (np.isfinite(eta) and eta >= 0):
-        raise ValueError(f"eta = {eta}: must be a finite number >= 0")
-    if adversarial:  # refuse an env that cannot be searched before the rollouts
-        shape = jax.eval_shape(lambda k: env.reset(k, params), jax.random.key(0))
-        search.check_searchable(env_name, shape)
+    dims = _check_options(
+        env, params, env_name, episodes, eta, adversarial, (starts, search_steps, grid), slice_dims
+    )
     horizon = int(env.max_steps)
     base = jax.random.key(eval_seed)
     seed_keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(np.asarray(seeds, np.uint32))
@@ -98,24 +91,7 @@ def certify_policy(
     steps, res = jax.block_until_ready(jax.jit(rollouts)(agent_states, ep_keys))
     t1 = time.perf_counter()
     steps, res = jax.tree.map(np.asarray, steps), jax.tree.map(np.asarray, res)
-    alpha3 = np.asarray(jax.vmap(spec.alpha3)(agent_states), np.float64)
-    gamma = np.asarray(jax.vmap(spec.gamma)(agent_states), np.float64)
-    per_seed = []
-    for i, seed in enumerate(seeds):
-        row = stats.seed_statistics(
-            spec.mode,
-            res["lyapunov"][i],
-            res["lyapunov_next"][i],
-            steps.signal[i],
-            res["residual"][i],
-            steps.alive[i],
-            alpha3=float(alpha3[i]),
-            gamma=float(gamma[i]),
-            eta=eta,
-        )
-        per_seed.append(
-            {"seed": int(seed), "alpha3": float(alpha3[i]), "gamma": float(gamma[i])} | row
-        )
+    per_seed = _seed_rows(spec, agent_states, seeds, steps, res, eta)
     arrays = {
         "lyapunov": res["lyapunov"],
         "alive": steps.alive,
@@ -125,9 +101,6 @@ def certify_policy(
     }
     timing = {"rollout_s": t1 - t0, "transitions": int(steps.alive.sum())}
     if adversarial:
-        dims = slice_dims or default_slice(env.obs_size)
-        if not all(0 <= d < env.obs_size for d in dims) or dims[0] == dims[1]:
-            raise ValueError(f"--slice {dims}: two different dims in [0, {env.obs_size})")
         t2 = time.perf_counter()
         found = _adversarial(
             env,
@@ -165,6 +138,46 @@ def certify_policy(
         "seeds": per_seed,
     }
     return record, arrays
+
+
+def _check_options(env, params, env_name, episodes, eta, adversarial, sizes, slice_dims):
+    """Option checks before anything is compiled; returns the slice dims."""
+    if episodes < 1:
+        raise ValueError(f"--episodes {episodes}: must be >= 1")
+    if not (np.isfinite(eta) and eta >= 0):
+        raise ValueError(f"eta = {eta}: must be a finite number >= 0")
+    if not adversarial:
+        return None
+    for name, v in zip(("starts", "search_steps", "grid"), sizes, strict=True):
+        if v < 1:
+            raise ValueError(f"{name} = {v}: must be >= 1")
+    dims = tuple(slice_dims or default_slice(env.obs_size))
+    if not all(0 <= d < env.obs_size for d in dims) or dims[0] == dims[1]:
+        raise ValueError(f"--slice {dims}: two different dims in [0, {env.obs_size})")
+    shape = jax.eval_shape(lambda k: env.reset(k, params), jax.random.key(0))
+    search.check_searchable(env_name, shape)  # refused before the rollouts
+    return dims
+
+
+def _seed_rows(spec, agent_states, seeds, steps, res, eta) -> list[dict]:
+    """:func:`lyajax.certify.stats.seed_statistics` of every seed, with its alpha3, gamma."""
+    alpha3 = np.asarray(jax.vmap(spec.alpha3)(agent_states), np.float64)
+    gamma = np.asarray(jax.vmap(spec.gamma)(agent_states), np.float64)
+    rows = []
+    for i, seed in enumerate(seeds):
+        row = stats.seed_statistics(
+            spec.mode,
+            res["lyapunov"][i],
+            res["lyapunov_next"][i],
+            steps.signal[i],
+            res["residual"][i],
+            steps.alive[i],
+            alpha3=float(alpha3[i]),
+            gamma=float(gamma[i]),
+            eta=eta,
+        )
+        rows.append({"seed": int(seed), "alpha3": float(alpha3[i]), "gamma": float(gamma[i])} | row)
+    return rows
 
 
 def _adversarial(
