@@ -154,6 +154,7 @@ def default_objective(env_name: str) -> str:
 
 # --- configs: the SAC-family bases and shared validation --------------------------------
 
+#: Hidden activations of the agents' MLPs (thesis §5-3: tanh; the original code: relu).
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 

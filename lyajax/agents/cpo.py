@@ -57,6 +57,7 @@ from jax.flatten_util import ravel_pytree
 from lyajax import metrics as M
 from lyajax import optim
 from lyajax.agents import onpolicy_common as opc
+from lyajax.agents.common import ACTIVATIONS
 from lyajax.distributions import gaussian_entropy, gaussian_kl, gaussian_log_prob
 from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import trust_region as tr
@@ -66,7 +67,6 @@ from lyajax.validation import check_choice, check_positive_int, check_range, che
 
 FAMILY = "on_policy"
 ESTIMATORS = ("thesis", "code")
-ACTIVATIONS = ("tanh", "relu", "elu")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -82,7 +82,7 @@ Hparams = hparams_type(Config)
 def validate_ddpg(cfg: Any, owner: str) -> None:
     """Checks shared by the DDPG and LDDPG configs."""
     check_choice(owner, "objective", cfg.objective, S.OBJECTIVES)
-    check_choice(owner, "activation", cfg.activation, ("relu", "tanh", "elu"))
+    check_choice(owner, "activation", cfg.activation, C.ACTIVATIONS)
     C.check_learning(owner, cfg, ("lr_actor", "lr_critic"))
     check_range(owner, "noise_std", cfg.noise_std, 0.0, None)
     check_widths(owner, "actor_hidden", cfg.actor_hidden)
