@@ -140,6 +140,24 @@ def soft_update(target, online, tau: jax.Array):
     return nets.polyak(target, online, tau)
 
 
+def fresh_networks(tx, **networks) -> dict:
+    """State fields of new networks: for each ``name=params`` the params, the target copy
+    ``target_<name>`` (Algorithms 1-3 start the targets equal) and ``opt_<name>``, its
+    Adam state."""
+    fields = {}
+    for name, params in networks.items():
+        fields |= {name: params, f"target_{name}": params, f"opt_{name}": tx.init(params)}
+    return fields
+
+
+def polyak_targets(st, tau: jax.Array, **online) -> dict:
+    """The ``target_<name>`` fields of ``st`` after one :func:`soft_update` towards each
+    ``name=params``."""
+    return {
+        f"target_{n}": soft_update(getattr(st, f"target_{n}"), p, tau) for n, p in online.items()
+    }
+
+
 def batched(fn, *static):
     """vmap ``fn(params, obs, action, *static)`` over a batch of ``(obs, action)``."""
     return jax.vmap(lambda p, o, a: fn(p, o, a, *static), in_axes=(None, 0, 0))

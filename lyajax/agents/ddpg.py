@@ -180,15 +180,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         k_a, k_q = jax.random.split(key)
         actor = actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
         critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden, num=1)
-        return DDPGState(
-            actor=actor,
-            critic=critic,
-            target_actor=actor,
-            target_critic=critic,
-            opt_actor=tx.init(actor),
-            opt_critic=tx.init(critic),
-            hparams=hp,
-        )
+        return DDPGState(**C.fresh_networks(tx, actor=actor, critic=critic), hparams=hp)
 
     def update(key, st: DDPGState, batch: OffPolicyBatch, lr_scale=1.0):
         del key  # deterministic update (no sampling)
@@ -198,12 +190,11 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
         critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
         st = st._replace(
+            **C.polyak_targets(st, hp.tau, actor=actor, critic=critic),
             actor=actor,
             critic=critic,
             opt_actor=opt_a,
             opt_critic=opt_q,
-            target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-            target_critic=C.soft_update(st.target_critic, critic, hp.tau),
         )
         return st, aux
 

@@ -148,14 +148,9 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     )
     log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return LACState(
-        actor=actor,
-        lyapunov=lyap,
-        target_actor=actor,
-        target_lyapunov=lyap,
+        **C.fresh_networks(tx, actor=actor, lyapunov=lyap),
         log_alpha=log_alpha,
         log_lagrange=log_lag,
-        opt_actor=tx.init(actor),
-        opt_lyapunov=tx.init(lyap),
         opt_alpha=tx.init(log_alpha),
         opt_lagrange=tx.init(log_lag),
         hparams=hp,
@@ -254,12 +249,11 @@ def apply_grads(tx, st: LACState, grads: LACParams, lr_scale, decay_lagrange_lr:
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
     return st._replace(
+        **C.polyak_targets(st, hp.tau, actor=actor, lyapunov=lyap),
         actor=actor,
         lyapunov=lyap,
         log_alpha=log_alpha,
         log_lagrange=log_lag,
-        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-        target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
         opt_actor=opt_a,
         opt_lyapunov=opt_l,
         opt_alpha=opt_t,

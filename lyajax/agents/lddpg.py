@@ -202,19 +202,8 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
             k_l, obs_size, action_size, cfg.lyapunov_hidden, cfg.head, cfg.lyapunov_features
         )
         lam = project_multiplier(hp.lagrange_init, hp.lagrange_max).astype(jnp.float32)
-        return LDDPGState(
-            actor=actor,
-            critic=critic,
-            lyapunov=lyap,
-            target_actor=actor,
-            target_critic=critic,
-            target_lyapunov=lyap,
-            lagrange=lam,
-            opt_actor=tx.init(actor),
-            opt_critic=tx.init(critic),
-            opt_lyapunov=tx.init(lyap),
-            hparams=hp,
-        )
+        networks = C.fresh_networks(tx, actor=actor, critic=critic, lyapunov=lyap)
+        return LDDPGState(**networks, lagrange=lam, hparams=hp)
 
     def update(key, st: LDDPGState, batch: OffPolicyBatch, lr_scale=1.0):
         del key  # deterministic update
@@ -227,13 +216,11 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
         stepped = project_multiplier(ascent, hp.lagrange_max)
         st = st._replace(
+            **C.polyak_targets(st, hp.tau, actor=actor, critic=critic, lyapunov=lyap),
             actor=actor,
             critic=critic,
             lyapunov=lyap,
             lagrange=jnp.where(batch.edge_ready, stepped, st.lagrange),
-            target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-            target_critic=C.soft_update(st.target_critic, critic, hp.tau),
-            target_lyapunov=C.soft_update(st.target_lyapunov, lyap, hp.tau),
             opt_actor=opt_a,
             opt_critic=opt_q,
             opt_lyapunov=opt_l,

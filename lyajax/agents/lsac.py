@@ -170,17 +170,12 @@ def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int
     safety = C.lyapunov_init(k_l, obs_size, action_size, cfg.safety_hidden, head, features)
     log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return SafeSACState(
-        actor=actor,
-        critic=critic,
+        **C.fresh_networks(tx, actor=actor, critic=critic),
         safety_critic=safety,
-        target_actor=actor,
-        target_critic=critic,
         target_safety_critic=safety,
+        opt_safety=tx.init(safety),
         log_alpha=log_alpha,
         log_lagrange=log_lag,
-        opt_actor=tx.init(actor),
-        opt_critic=tx.init(critic),
-        opt_safety=tx.init(safety),
         opt_alpha=tx.init(log_alpha),
         opt_lagrange=tx.init(log_lag),
         hparams=hp,
@@ -299,15 +294,13 @@ def apply_grads(
     )
     keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)
     return st._replace(
+        **C.polyak_targets(st, hp.tau, actor=actor, critic=critic, safety_critic=safety),
         actor=actor,
         critic=critic,
         safety_critic=safety,
         log_alpha=log_alpha,
         log_lagrange=keep(log_lag, st.log_lagrange),
         opt_lagrange=keep(opt_m, st.opt_lagrange),
-        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-        target_critic=C.soft_update(st.target_critic, critic, hp.tau),
-        target_safety_critic=C.soft_update(st.target_safety_critic, safety, hp.tau),
         opt_actor=opt_a,
         opt_critic=opt_q,
         opt_safety=opt_s,

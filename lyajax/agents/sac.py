@@ -109,13 +109,8 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     critic = C.q_init(k_q, obs_size, action_size, cfg.hidden)
     log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
     return SACState(
-        actor=actor,
-        critic=critic,
-        target_actor=actor,
-        target_critic=critic,
+        **C.fresh_networks(tx, actor=actor, critic=critic),
         log_alpha=log_alpha,
-        opt_actor=tx.init(actor),
-        opt_critic=tx.init(critic),
         opt_alpha=tx.init(log_alpha),
         hparams=hp,
     )
@@ -187,11 +182,10 @@ def apply_grads(tx, st: SACState, grads: SACParams, lr_scale) -> SACState:
         tx, st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha * lr_scale
     )
     return st._replace(
+        **C.polyak_targets(st, hp.tau, actor=actor, critic=critic),
         actor=actor,
         critic=critic,
         log_alpha=log_alpha,
-        target_actor=C.soft_update(st.target_actor, actor, hp.tau),
-        target_critic=C.soft_update(st.target_critic, critic, hp.tau),
         opt_actor=opt_a,
         opt_critic=opt_q,
         opt_alpha=opt_t,

@@ -34,9 +34,6 @@ class TraceOnce:
     def unwrapped(self) -> Any:
         return getattr(self.env, "unwrapped", self.env)
 
-    def default_params(self):
-        return self.env.default_params()
-
     def reset(self, key: jax.Array, params: Any):
         return self._reset(key, params)
 
