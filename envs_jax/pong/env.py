@@ -6,11 +6,11 @@ or -1 (CPU scores); the episode terminates when a side reaches ``points_to_win``
 
 Action: an int32 scalar index into the ALE's minimal action set of Pong,
 ``NOOP, FIRE, RIGHT, LEFT, RIGHTFIRE, LEFTFIRE`` (RIGHT moves the paddle up, LEFT down; FIRE
-does nothing in play). ``action_size`` = 6 is the number of actions (the policy's logits);
-``action_space`` is ``Discrete(6)``. A float, a non-scalar or a concrete out-of-range index
-raises ``ValueError`` at trace time; a traced index outside 0..5 (only a bug can make one) is
-played as NOOP, terminates the episode and sets ``info["nan_action"]`` = 1, as the NaN policy of
-the continuous envs.
+held while the agent returns the ball speeds the ball up). ``action_size`` = 6 is the number
+of actions (the policy's logits); ``action_space`` is ``Discrete(6)``. A float, a non-scalar
+or a concrete out-of-range index raises ``ValueError`` at trace time; a traced index outside
+0..5 (only a bug can make one) is played as NOOP, terminates the episode and sets
+``info["nan_action"]`` = 1, as the NaN policy of the continuous envs.
 
 Step: frame skip 4 (the action repeated for 4 emulator frames, rewards summed), then the
 standard preprocessing: pixel-wise max of the last two frames' grey screens, area resize to

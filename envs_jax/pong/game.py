@@ -16,20 +16,22 @@ docs/pong.md), not a transcription of the cartridge:
   frame; the game reads it through a low-pass filter. Modelled as a "knob" ``knob`` moved by
   ``paddle_speed`` px per frame (up for RIGHT, down for LEFT) and clipped to
   [``KNOB_LOW``, ``KNOB_HIGH``] = [15, 204], a filter ``filt <- a filt + (1 - a) knob`` with
-  ``a = paddle_smoothing``, and a reading ``paddle_y = clip(round(filt), 38, 203)`` taken on odd
+  ``a = paddle_smoothing``, and a reading ``paddle_y = clip(floor(filt), 38, 203)`` taken on odd
   frames only (RAM[51] changes every second frame). Fitted: speed 5.7, a = 0.76 (mean error
   about 1 px over 3000 random-action frames).
 * CPU paddle: 2 px per frame towards the ball's y (towards 0 between points), resting when
   ``frame % 8 == 1``; at a serve it is placed 1 px from the ball on the side it moves to
   (measured for down serves; up serves are 1 px above or below in the ALE).
-* Ball: 1 px per frame in x; walls at ``ball_y < 46`` and ``> 205``; a paddle hit sets dy from
-  where the ball touches (:func:`bounce_dy`, 4-px sections, -2..2).
+* Ball: walls at ``ball_y < 46`` and ``> 205``; a paddle hit sets dy from where the ball
+  touches (:func:`bounce_dy`, 4-px sections, -2..2). x speed 1 px/frame, +1 (up to 3) when
+  the agent returns the ball with the fire button held in the previous frame (FIRE,
+  RIGHTFIRE, LEFTFIRE; RAM[64] = 0); CPU returns keep the speed (measured).
 * Serve: 59 frames after power-on and 63 after a point, from (128, 128), towards the CPU first
   and then towards the side that lost the point, with the vertical direction of the ball at
   the last point (down first).
 
-Not modelled (docs/pong.md): the 2 px/frame fast ball the cartridge produces after some hits
-with a moving paddle, and the one frame in which the ALE keeps the ball's y after a point.
+Not modelled (docs/pong.md): the paddle controller's real mechanism (the fit is about 1 px
+off), and the one frame in which the ALE keeps the ball's y after a point.
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ AGENT_HIT_X, CPU_HIT_X = (188, 192), (66, 68)  # ball_x where a paddle can retur
 AGENT_REL, CPU_REL = (-2, 16), (-4, 14)  # ball_y - paddle_y over which the paddles overlap it
 AGENT_SCORES_X, CPU_SCORES_X = 52, 205  # a point when ball_x < 52 (agent) or > 205 (CPU)
 POINT_EXTRA_DELAY = 5  # 63 frames from a point to the next serve, 59 at power-on (measured)
+MAX_BALL_SPEED = 3  # px/frame in x (largest seen in ale_py)
+ACTION_FIRES = (False, True, False, False, True, True)
 CPU_MOVE_PERIOD, CPU_REST_PHASE = 8, 1  # the CPU paddle rests when frame % 8 == 1
 
 
@@ -83,6 +87,7 @@ class PongGame(NamedTuple):
     serve_dy: jax.Array  # y direction of the next serve (that of the ball at the last point)
     agent_score: jax.Array  # RAM[14]
     cpu_score: jax.Array  # RAM[13]
+    fire: jax.Array  # bool, the fire button was held in the previous frame (RAM[64] == 0)
 
 
 def _i32(x) -> jax.Array:
@@ -107,6 +112,7 @@ def initial_game(serve_delay: jax.Array) -> PongGame:
         serve_dy=_i32(1),
         agent_score=_i32(0),
         cpu_score=_i32(0),
+        fire=jnp.asarray(False),
     )
 
 
@@ -115,7 +121,7 @@ def _paddle(g: PongGame, direction: jax.Array, params) -> PongGame:
     knob = jnp.clip(g.knob + push, KNOB_LOW, KNOB_HIGH)
     a = params.paddle_smoothing
     filt = a * g.filt + (1.0 - a) * knob
-    reading = jnp.clip(jnp.round(filt), PADDLE_Y_MIN, PADDLE_Y_MAX).astype(jnp.int32)
+    reading = jnp.clip(jnp.floor(filt), PADDLE_Y_MIN, PADDLE_Y_MAX).astype(jnp.int32)
     paddle_y = jnp.where(g.frame % 2 == 1, reading, g.paddle_y)
     return g._replace(knob=knob, filt=filt, paddle_y=paddle_y)
 
@@ -152,7 +158,9 @@ def _ball(g: PongGame) -> PongGame:
     hit_cpu = (x >= CPU_HIT_X[0]) & (x <= CPU_HIT_X[1])
     hit_cpu = hit_cpu & (rel_cpu >= CPU_REL[0]) & (rel_cpu <= CPU_REL[1])
     dy = jnp.where(hit_agent, bounce_dy(rel_agent), jnp.where(hit_cpu, bounce_dy(rel_cpu), dy))
-    dx = jnp.where(hit_agent, -jnp.abs(dx), jnp.where(hit_cpu, jnp.abs(dx), dx))
+    # the fire button held as the agent returns the ball speeds it up by 1 px/frame
+    fast = jnp.minimum(jnp.abs(dx) + g.fire.astype(jnp.int32), MAX_BALL_SPEED)
+    dx = jnp.where(hit_agent, -fast, jnp.where(hit_cpu, jnp.abs(dx), dx))
     live = g.in_play
     return g._replace(
         ball_x=jnp.where(live, x + dx, x),
@@ -219,4 +227,5 @@ def frame_step(
     g = _cpu(g, params)
     g, reward = _score(g, params.serve_delay)
     g = _serve(g)
-    return g._replace(frame=g.frame + 1), reward
+    fire = jnp.asarray(ACTION_FIRES)[action]
+    return g._replace(frame=g.frame + 1, fire=fire), reward

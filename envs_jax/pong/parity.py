@@ -32,6 +32,7 @@ RAM = {
     "ball_dy": 56,  # signed byte, + = down
     "ball_dx": 58,  # signed byte, + = towards the CPU (left): dx = -RAM[58]
     "controller": 60,
+    "fire": 64,  # 0 while the fire button is held, 192 otherwise
 }
 FIELDS = ("paddle_y", "cpu_y", "ball_x", "ball_y", "agent_score", "cpu_score")
 
@@ -64,6 +65,7 @@ def ale_trace(actions: np.ndarray) -> tuple[dict, np.ndarray]:
     signed = lambda v: np.where(v > 127, v - 256, v)  # noqa: E731
     out["ball_dy"] = signed(rams[:, RAM["ball_dy"]])
     out["ball_dx"] = -signed(rams[:, RAM["ball_dx"]])
+    out["fire"] = rams[:, RAM["fire"]] == 0
     out["in_play"] = rams[:, RAM["ball_y"]] > 0
     return out, np.array(greys, np.uint8)
 
@@ -158,6 +160,7 @@ def one_step(actions: np.ndarray, params=None) -> dict:
         serve_dy=jnp.ones((n,), jnp.int32),
         agent_score=i32("agent_score"),
         cpu_score=i32("cpu_score"),
+        fire=jnp.asarray(ale["fire"][:n]),
     )
     keys = jax.random.split(jax.random.key(0), n)
     step = jax.jit(jax.vmap(lambda k, g, a: G.frame_step(k, g, a, params)[0]))
