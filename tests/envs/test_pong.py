@@ -180,3 +180,25 @@ def test_downsample_matches_area_average():
     exact = R.ROW_WEIGHTS.astype(np.float64) @ x @ R.COL_WEIGHTS.T.astype(np.float64)
     got = np.asarray(R.downsample(jnp.asarray(x, jnp.uint8)))
     assert np.abs(got - exact).max() <= 0.5 + 1e-3
+
+
+def test_fire_at_a_return_speeds_the_ball_up(safe):
+    """The agent's return with fire held adds 1 px/frame of x speed (up to 3); CPU keeps it."""
+    _, params, _, _ = safe
+    g = G.initial_game(params.serve_delay)._replace(
+        in_play=jnp.asarray(True), ball_x=jnp.int32(188), ball_y=jnp.int32(120),
+        ball_dx=jnp.int32(1), ball_dy=jnp.int32(1), paddle_y=jnp.int32(118),
+        knob=jnp.float32(118.0), filt=jnp.float32(118.0), cpu_y=jnp.int32(120),
+    )  # fmt: skip
+    step = jax.jit(lambda g, a: G.frame_step(jax.random.key(0), g, a, params)[0])
+    plain = step(g, jnp.int32(0))
+    fired = step(g._replace(fire=jnp.asarray(True)), jnp.int32(0))
+    assert int(plain.ball_dx) == -1 and int(fired.ball_dx) == -2
+    assert int(plain.ball_dy) == int(G.bounce_dy(jnp.int32(2)))  # rel = 120 - 118
+    fastest = step(g._replace(fire=jnp.asarray(True), ball_dx=jnp.int32(3)), jnp.int32(0))
+    assert int(fastest.ball_dx) == -3
+    assert bool(step(g, jnp.int32(1)).fire) and not bool(plain.fire)  # FIRE sets the button
+    np.testing.assert_array_equal(
+        np.asarray(G.bounce_dy(jnp.arange(-4, 17))),
+        [-2] * 5 + [-1] * 4 + [0] * 4 + [1] * 4 + [2] * 4,  # measured sections
+    )
