@@ -69,9 +69,15 @@ def mdp_runs(env: str, alpha3_cost: float, steps: int | None = None) -> dict:
     }
 
 
-def quick_sets(algo: str) -> tuple:
-    """The --quick loop settings of an algorithm's family."""
-    return ON_QUICK if algo in ON_POLICY else OFF_QUICK
+def quick_sets(algo: str, env: str = "") -> tuple:
+    """The --quick loop settings of an algorithm's family (on MJX tasks, 2 envs per seed
+    instead of the costly-env default so that one update fits the quick budget)."""
+    if algo not in ON_POLICY:
+        return OFF_QUICK
+    from envs_jax.mjx import NAMES
+
+    sets = ON_QUICK if algo not in ("cpo", "lcpo") else ON_QUICK[:-1]  # no minibatches
+    return (*sets, "num_envs=2") if env in NAMES else sets
 
 
 def unpack(run: tuple) -> tuple:
@@ -189,7 +195,7 @@ def main(exp: Experiment, argv=None) -> int:
     for label in labels if "train" in args.stage else ():
         algo, env, sets, steps, sweep = unpack(exp.runs[label])
         if args.quick:
-            sets, steps = (*sets, *quick_sets(algo)), 3000 if algo not in ON_POLICY else 1024
+            sets, steps = (*sets, *quick_sets(algo, env)), 3000 if algo not in ON_POLICY else 1024
         extra = []
         if args.time_limit is not None:
             left = args.time_limit - (time.monotonic() - start)

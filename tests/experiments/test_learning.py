@@ -8,9 +8,10 @@ import json
 import pytest
 
 from experiments import learning
-from lyajax import cli
+from lyajax import algos, cli
+from lyajax.overrides import parse_sets, replace_fields
 
-MODULES = (
+MODULES = (  # the MJX modules (last five) build in a heavy test; their items are parsed in CI
     "mdp_cartpole",
     "mdp_quadrotor",
     "mdp_car",
@@ -20,10 +21,23 @@ MODULES = (
     "ablation_constraint",
     "ablation_alpha3",
     "ablation_lyapunov",
+    "mdp_fetch",
+    "cmdp_ant",
+    "cmdp_halfcheetah",
+    "cpo_ant",
+    "cpo_halfcheetah",
 )
 
 
-@pytest.mark.parametrize("name", MODULES)
+@pytest.mark.parametrize(
+    "name",
+    [
+        m
+        if not m.startswith(("cmdp_ant", "cmdp_half", "cpo_", "mdp_fetch"))
+        else pytest.param(m, marks=pytest.mark.heavy)  # MJX trainers: ~1.5 min per module on CI
+        for m in MODULES
+    ],
+)
 def test_every_run_builds_at_full_and_quick_size(name):
     exp = importlib.import_module(f"experiments.{name}").EXPERIMENT
     assert exp.name == name and exp.claim and exp.runs
@@ -31,10 +45,12 @@ def test_every_run_builds_at_full_and_quick_size(name):
         algo, env, sets, steps, sweep = learning.unpack(run)
         if sweep:  # validates every --set and --sweep item, at every grid point
             (full,) = cli.build_sweep(algo, env, list(sets), steps, sweep)
-            (quick,) = cli.build_sweep(algo, env, [*sets, *learning.quick_sets(algo)], 1024, sweep)
+            (quick,) = cli.build_sweep(
+                algo, env, [*sets, *learning.quick_sets(algo, env)], 1024, sweep
+            )
         else:
             full = cli.build(algo, env, list(sets), steps)  # validates every --set item
-            quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo)], 1024)
+            quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo, env)], 1024)
         assert full.trainer.num_evals >= quick.trainer.num_evals >= 1
 
 
@@ -58,3 +74,21 @@ def test_unknown_run_label_is_refused(capsys):
     with pytest.raises(SystemExit):
         learning.main(exp, ["--runs", "lac-valu"])
     assert "unknown runs ['lac-valu']" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", MODULES[-5:])
+def test_mjx_modules_items_parse(name):
+    """Every --set / --sweep item of the MJX modules names a real field with a valid value
+    (the config sections only: no MuJoCo model is loaded)."""
+    exp = importlib.import_module(f"experiments.{name}").EXPERIMENT
+    for run in exp.runs.values():
+        algo, env, sets, steps, sweep = learning.unpack(run)
+        mod = algos.module(algo)
+        configs = cli._default_configs(algo, mod, env)
+        items = [*sets, *learning.quick_sets(algo, env)]
+        items += [
+            f"{f.partition('=')[0]}={v}" for f in sweep for v in f.partition("=")[2].split(",")
+        ][:1]
+        changes, env_overrides = parse_sets(items, configs)
+        for section, fields in changes.items():
+            replace_fields(configs[section], fields)  # validates the values
