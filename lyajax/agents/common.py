@@ -23,7 +23,7 @@ Also here: the config bases of the SAC family (:class:`SACFamilyConfig`, with a
 multiplier :class:`MultiplierSACConfig`, with twin and safety critics
 :class:`SafeSACConfig`), which hold the shared fields and their checks; the checks DDPG
 and the Lyapunov agents share (:func:`check_learning`, :func:`check_alpha3`); and the
-log-temperature / log-multiplier pieces of the SAC family (:func:`init_log_alpha_lagrange`,
+log-temperature / log-multiplier pieces of the SAC family (:func:`fresh_log_alpha_lagrange`,
 :func:`lagrange_step`).
 """
 
@@ -148,6 +148,25 @@ def fresh_networks(tx, **networks) -> dict:
     for name, params in networks.items():
         fields |= {name: params, f"target_{name}": params, f"opt_{name}": tx.init(params)}
     return fields
+
+
+def adam_steps(tx, st: Any, grads: Any, lr_scale, **steps) -> dict:
+    """One Adam step per differentiated part: for each ``name=(opt_field, lr)`` the part
+    ``st.<name>`` moves along ``grads.<name>`` with learning rate ``lr * lr_scale``, its Adam
+    state being ``st.<opt_field>``. Returns the new ``name`` and ``opt_field`` fields."""
+    fields = {}
+    for name, (opt_field, lr) in steps.items():
+        value, opt = optim.apply(
+            tx, getattr(st, opt_field), getattr(st, name), getattr(grads, name), lr * lr_scale
+        )
+        fields |= {name: value, opt_field: opt}
+    return fields
+
+
+def params_of(params_cls: type, st: Any) -> Any:
+    """``params_cls`` (an agent's NamedTuple of differentiated parts) filled from the
+    same-named fields of the state ``st``."""
+    return params_cls(**{name: getattr(st, name) for name in params_cls._fields})
 
 
 def polyak_targets(st, tau: jax.Array, **online) -> dict:
@@ -281,16 +300,22 @@ class SafeSACConfig(MultiplierSACConfig):
 # --- log temperature and log multiplier (LAC, LSAC, SSAC) ------------------------------
 
 
-def init_log_alpha_lagrange(hp: Any) -> tuple[jax.Array, jax.Array]:
-    """``(log alpha0, log lambda0)`` float32; lambda0 floored, then projected to the clip
-    ``[lagrange_min, lagrange_max]`` (:mod:`lyajax.losses.lagrangian`)."""
+def fresh_log_alpha_lagrange(tx, hp: Any) -> dict:
+    """State fields ``log_alpha``, ``log_lagrange`` (float32 log alpha0 and log lambda0;
+    lambda0 floored, then projected to the clip ``[lagrange_min, lagrange_max]``,
+    :mod:`lyajax.losses.lagrangian`) and their Adam states ``opt_alpha``, ``opt_lagrange``."""
     log_alpha = jnp.log(hp.alpha_init).astype(jnp.float32)
     log_lag = LG.project_log_multiplier(
         jnp.log(jnp.maximum(hp.lagrange_init, LG.LOG_FLOOR_VALUE)),
         hp.lagrange_min,
         hp.lagrange_max,
     ).astype(jnp.float32)
-    return log_alpha, log_lag
+    return {
+        "log_alpha": log_alpha,
+        "log_lagrange": log_lag,
+        "opt_alpha": tx.init(log_alpha),
+        "opt_lagrange": tx.init(log_lag),
+    }
 
 
 def lagrange_step(tx, opt_state, log_lagrange, grad, hp: Any, lr_scale, decay: bool):

@@ -160,7 +160,7 @@ class DDPGParams(NamedTuple):
 
 def params_of(st: DDPGState) -> DDPGParams:
     """The :class:`DDPGParams` of a state (what :func:`losses` differentiates)."""
-    return DDPGParams(actor=st.actor, critic=st.critic)
+    return C.params_of(DDPGParams, st)
 
 
 def losses(cfg: Config, params: DDPGParams, st: DDPGState, batch: OffPolicyBatch):
@@ -186,16 +186,15 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         del key  # deterministic update (no sampling)
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
-        step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
-        actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
-        critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
-        st = st._replace(
-            **C.polyak_targets(st, hp.tau, actor=actor, critic=critic),
-            actor=actor,
-            critic=critic,
-            opt_actor=opt_a,
-            opt_critic=opt_q,
+        new = C.adam_steps(
+            tx,
+            st,
+            grads,
+            lr_scale,
+            actor=("opt_actor", hp.lr_actor),
+            critic=("opt_critic", hp.lr_critic),
         )
-        return st, aux
+        targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
+        return st._replace(**new, **targets), aux
 
     return Agent(init=init, act=make_act(cfg.activation), update=update)

@@ -146,13 +146,9 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     lyap = C.lyapunov_init(
         k_l, obs_size, action_size, cfg.lyapunov_hidden, cfg.head, cfg.lyapunov_features
     )
-    log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return LACState(
         **C.fresh_networks(tx, actor=actor, lyapunov=lyap),
-        log_alpha=log_alpha,
-        log_lagrange=log_lag,
-        opt_alpha=tx.init(log_alpha),
-        opt_lagrange=tx.init(log_lag),
+        **C.fresh_log_alpha_lagrange(tx, hp),
         hparams=hp,
     )
 
@@ -168,9 +164,7 @@ class LACParams(NamedTuple):
 
 def params_of(st: LACState) -> LACParams:
     """The :class:`LACParams` of a state (what :func:`losses` differentiates)."""
-    return LACParams(
-        actor=st.actor, lyapunov=st.lyapunov, log_alpha=st.log_alpha, log_lagrange=st.log_lagrange
-    )
+    return C.params_of(LACParams, st)
 
 
 def critic_target(cfg: Config, st: LACState, key, tr, horizon_cost) -> jax.Array:
@@ -238,27 +232,20 @@ def apply_grads(tx, st: LACState, grads: LACParams, lr_scale, decay_lagrange_lr:
     """One Adam step of every part (lambda's lr decayed only if ``decay_lagrange_lr``),
     the projection of log lambda, then Polyak targets of actor and L_c (Algorithm 2)."""
     hp = st.hparams
-    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads.actor, hp.lr_actor * lr_scale)
-    lyap, opt_l = optim.apply(
-        tx, st.opt_lyapunov, st.lyapunov, grads.lyapunov, hp.lr_lyapunov * lr_scale
-    )
-    log_alpha, opt_t = optim.apply(
-        tx, st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha * lr_scale
+    new = C.adam_steps(
+        tx,
+        st,
+        grads,
+        lr_scale,
+        actor=("opt_actor", hp.lr_actor),
+        lyapunov=("opt_lyapunov", hp.lr_lyapunov),
+        log_alpha=("opt_alpha", hp.lr_alpha),
     )
     log_lag, opt_m = C.lagrange_step(
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
-    return st._replace(
-        **C.polyak_targets(st, hp.tau, actor=actor, lyapunov=lyap),
-        actor=actor,
-        lyapunov=lyap,
-        log_alpha=log_alpha,
-        log_lagrange=log_lag,
-        opt_actor=opt_a,
-        opt_lyapunov=opt_l,
-        opt_alpha=opt_t,
-        opt_lagrange=opt_m,
-    )
+    targets = C.polyak_targets(st, hp.tau, actor=new["actor"], lyapunov=new["lyapunov"])
+    return st._replace(**new, **targets, log_lagrange=log_lag, opt_lagrange=opt_m)
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:

@@ -142,7 +142,7 @@ class LDDPGParams(NamedTuple):
 
 def params_of(st: LDDPGState) -> LDDPGParams:
     """The :class:`LDDPGParams` of a state (what :func:`losses` differentiates)."""
-    return LDDPGParams(actor=st.actor, critic=st.critic, lyapunov=st.lyapunov)
+    return C.params_of(LDDPGParams, st)
 
 
 def project_multiplier(value: jax.Array, hi: jax.Array) -> jax.Array:
@@ -209,22 +209,21 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         del key  # deterministic update
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
-        step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
-        actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
-        critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
-        lyap, opt_l = step(st.opt_lyapunov, st.lyapunov, grads.lyapunov, hp.lr_lyapunov)
-        ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
-        stepped = project_multiplier(ascent, hp.lagrange_max)
-        st = st._replace(
-            **C.polyak_targets(st, hp.tau, actor=actor, critic=critic, lyapunov=lyap),
-            actor=actor,
-            critic=critic,
-            lyapunov=lyap,
-            lagrange=jnp.where(batch.edge_ready, stepped, st.lagrange),
-            opt_actor=opt_a,
-            opt_critic=opt_q,
-            opt_lyapunov=opt_l,
+        new = C.adam_steps(
+            tx,
+            st,
+            grads,
+            lr_scale,
+            actor=("opt_actor", hp.lr_actor),
+            critic=("opt_critic", hp.lr_critic),
+            lyapunov=("opt_lyapunov", hp.lr_lyapunov),
         )
-        return st, aux
+        ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
+        lagrange = jnp.where(
+            batch.edge_ready, project_multiplier(ascent, hp.lagrange_max), st.lagrange
+        )
+        online = {k: new[k] for k in ("actor", "critic", "lyapunov")}
+        targets = C.polyak_targets(st, hp.tau, **online)
+        return st._replace(**new, **targets, lagrange=lagrange), aux
 
     return Agent(init=init, act=DD.make_act(cfg.activation), update=update)

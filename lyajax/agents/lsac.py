@@ -168,16 +168,12 @@ def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int
     actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
     critic = C.q_init(k_q, obs_size, action_size, cfg.critic_hidden)
     safety = C.lyapunov_init(k_l, obs_size, action_size, cfg.safety_hidden, head, features)
-    log_alpha, log_lag = C.init_log_alpha_lagrange(hp)
     return SafeSACState(
         **C.fresh_networks(tx, actor=actor, critic=critic),
         safety_critic=safety,
         target_safety_critic=safety,
         opt_safety=tx.init(safety),
-        log_alpha=log_alpha,
-        log_lagrange=log_lag,
-        opt_alpha=tx.init(log_alpha),
-        opt_lagrange=tx.init(log_lag),
+        **C.fresh_log_alpha_lagrange(tx, hp),
         hparams=hp,
     )
 
@@ -194,13 +190,7 @@ class SafeSACParams(NamedTuple):
 
 def params_of(st: SafeSACState) -> SafeSACParams:
     """The :class:`SafeSACParams` of a state (what :func:`losses` differentiates)."""
-    return SafeSACParams(
-        actor=st.actor,
-        critic=st.critic,
-        safety_critic=st.safety_critic,
-        log_alpha=st.log_alpha,
-        log_lagrange=st.log_lagrange,
-    )
+    return C.params_of(SafeSACParams, st)
 
 
 def reward_sac_terms(cfg, params: SafeSACParams, st: SafeSACState, key, tr, a_next, logp_next):
@@ -284,27 +274,26 @@ def apply_grads(
 ):
     """One Adam step of every part, then Polyak targets; lambda only moves when ``ready``."""
     hp = st.hparams
-    step = lambda opt, value, grad, lr: optim.apply(tx, opt, value, grad, lr * lr_scale)
-    actor, opt_a = step(st.opt_actor, st.actor, grads.actor, hp.lr_actor)
-    critic, opt_q = step(st.opt_critic, st.critic, grads.critic, hp.lr_critic)
-    safety, opt_s = step(st.opt_safety, st.safety_critic, grads.safety_critic, lr_safety)
-    log_alpha, opt_t = step(st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha)
+    new = C.adam_steps(
+        tx,
+        st,
+        grads,
+        lr_scale,
+        actor=("opt_actor", hp.lr_actor),
+        critic=("opt_critic", hp.lr_critic),
+        safety_critic=("opt_safety", lr_safety),
+        log_alpha=("opt_alpha", hp.lr_alpha),
+    )
     log_lag, opt_m = C.lagrange_step(
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
     keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)
+    online = {k: new[k] for k in ("actor", "critic", "safety_critic")}
     return st._replace(
-        **C.polyak_targets(st, hp.tau, actor=actor, critic=critic, safety_critic=safety),
-        actor=actor,
-        critic=critic,
-        safety_critic=safety,
-        log_alpha=log_alpha,
+        **new,
+        **C.polyak_targets(st, hp.tau, **online),
         log_lagrange=keep(log_lag, st.log_lagrange),
         opt_lagrange=keep(opt_m, st.opt_lagrange),
-        opt_actor=opt_a,
-        opt_critic=opt_q,
-        opt_safety=opt_s,
-        opt_alpha=opt_t,
     )
 
 

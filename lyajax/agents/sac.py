@@ -126,7 +126,7 @@ class SACParams(NamedTuple):
 
 def params_of(st: SACState) -> SACParams:
     """The :class:`SACParams` of a state (what :func:`losses` differentiates)."""
-    return SACParams(actor=st.actor, critic=st.critic, log_alpha=st.log_alpha)
+    return C.params_of(SACParams, st)
 
 
 def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
@@ -176,20 +176,17 @@ def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
 def apply_grads(tx, st: SACState, grads: SACParams, lr_scale) -> SACState:
     """One Adam step of actor, critics and log alpha, then Polyak targets (tau)."""
     hp = st.hparams
-    actor, opt_a = optim.apply(tx, st.opt_actor, st.actor, grads.actor, hp.lr_actor * lr_scale)
-    critic, opt_q = optim.apply(tx, st.opt_critic, st.critic, grads.critic, hp.lr_critic * lr_scale)
-    log_alpha, opt_t = optim.apply(
-        tx, st.opt_alpha, st.log_alpha, grads.log_alpha, hp.lr_alpha * lr_scale
+    new = C.adam_steps(
+        tx,
+        st,
+        grads,
+        lr_scale,
+        actor=("opt_actor", hp.lr_actor),
+        critic=("opt_critic", hp.lr_critic),
+        log_alpha=("opt_alpha", hp.lr_alpha),
     )
-    return st._replace(
-        **C.polyak_targets(st, hp.tau, actor=actor, critic=critic),
-        actor=actor,
-        critic=critic,
-        log_alpha=log_alpha,
-        opt_actor=opt_a,
-        opt_critic=opt_q,
-        opt_alpha=opt_t,
-    )
+    targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
+    return st._replace(**new, **targets)
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
