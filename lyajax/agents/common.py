@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -150,17 +150,34 @@ def fresh_networks(tx, **networks) -> dict:
     return fields
 
 
-def adam_steps(tx, st: Any, grads: Any, lr_scale, **steps) -> dict:
-    """One Adam step per differentiated part: for each ``name=(opt_field, lr)`` the part
-    ``st.<name>`` moves along ``grads.<name>`` with learning rate ``lr * lr_scale``, its Adam
-    state being ``st.<opt_field>``. Returns the new ``name`` and ``opt_field`` fields."""
+#: The Adam state field of a differentiated part, where it is not ``opt_<name>``.
+OPT_FIELDS = {
+    "log_alpha": "opt_alpha",
+    "log_lagrange": "opt_lagrange",
+    "safety_critic": "opt_safety",
+}
+
+
+def adam_steps(tx, st: Any, grads: Any, lr_scale, **lrs) -> dict:
+    """One Adam step per differentiated part: for each ``name=lr`` the part ``st.<name>``
+    moves along ``grads.<name>`` with learning rate ``lr * lr_scale``; its Adam state is
+    ``st.opt_<name>`` (or :data:`OPT_FIELDS`). Returns the new fields of both."""
     fields = {}
-    for name, (opt_field, lr) in steps.items():
+    for name, lr in lrs.items():
+        opt_field = OPT_FIELDS.get(name, f"opt_{name}")
         value, opt = optim.apply(
             tx, getattr(st, opt_field), getattr(st, name), getattr(grads, name), lr * lr_scale
         )
         fields |= {name: value, opt_field: opt}
     return fields
+
+
+def params_type(name: str, fields: str) -> type:
+    """The NamedTuple ``name`` of an agent's differentiated parts (``fields``, space
+    separated, each a state field of that name); gradients come back in the same type."""
+    cls = NamedTuple(name, [(f, Any) for f in fields.split()])
+    cls.__doc__ = f"The differentiated part of the agent state: {', '.join(cls._fields)}."
+    return cls
 
 
 def params_of(params_cls: type, st: Any) -> Any:

@@ -151,11 +151,8 @@ def critic_actor_terms(cfg: Any, actor, critic, st: Any, tr) -> tuple:
     return q_loss, sign * jnp.mean(q_pi[:, 0]), a_next, jnp.mean(q_pi)
 
 
-class DDPGParams(NamedTuple):
-    """The differentiated part of a :class:`DDPGState`; its gradients have the same names."""
-
-    actor: Any
-    critic: Any
+#: The differentiated parts, in :func:`losses` and in its gradients.
+DDPGParams = C.params_type("DDPGParams", "actor critic")
 
 
 def params_of(st: DDPGState) -> DDPGParams:
@@ -186,14 +183,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         del key  # deterministic update (no sampling)
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
-        new = C.adam_steps(
-            tx,
-            st,
-            grads,
-            lr_scale,
-            actor=("opt_actor", hp.lr_actor),
-            critic=("opt_critic", hp.lr_critic),
-        )
+        new = C.adam_steps(tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic)
         targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
         return st._replace(**new, **targets), aux
 

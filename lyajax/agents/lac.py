@@ -153,13 +153,8 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     )
 
 
-class LACParams(NamedTuple):
-    """The differentiated part of a :class:`LACState`; its gradients have the same names."""
-
-    actor: Any
-    lyapunov: Any
-    log_alpha: jax.Array
-    log_lagrange: jax.Array
+#: The differentiated parts, in :func:`losses` and in its gradients.
+LACParams = C.params_type("LACParams", "actor lyapunov log_alpha log_lagrange")
 
 
 def params_of(st: LACState) -> LACParams:
@@ -233,13 +228,7 @@ def apply_grads(tx, st: LACState, grads: LACParams, lr_scale, decay_lagrange_lr:
     the projection of log lambda, then Polyak targets of actor and L_c (Algorithm 2)."""
     hp = st.hparams
     new = C.adam_steps(
-        tx,
-        st,
-        grads,
-        lr_scale,
-        actor=("opt_actor", hp.lr_actor),
-        lyapunov=("opt_lyapunov", hp.lr_lyapunov),
-        log_alpha=("opt_alpha", hp.lr_alpha),
+        tx, st, grads, lr_scale, actor=hp.lr_actor, lyapunov=hp.lr_lyapunov, log_alpha=hp.lr_alpha
     )
     log_lag, opt_m = C.lagrange_step(
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr

@@ -132,12 +132,8 @@ class LDDPGState(NamedTuple):
     hparams: Hparams
 
 
-class LDDPGParams(NamedTuple):
-    """The differentiated part of an :class:`LDDPGState` (lambda is stepped apart)."""
-
-    actor: Any
-    critic: Any
-    lyapunov: Any
+#: The differentiated parts, in :func:`losses` and in its gradients.
+LDDPGParams = C.params_type("LDDPGParams", "actor critic lyapunov")
 
 
 def params_of(st: LDDPGState) -> LDDPGParams:
@@ -210,13 +206,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
         new = C.adam_steps(
-            tx,
-            st,
-            grads,
-            lr_scale,
-            actor=("opt_actor", hp.lr_actor),
-            critic=("opt_critic", hp.lr_critic),
-            lyapunov=("opt_lyapunov", hp.lr_lyapunov),
+            tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic, lyapunov=hp.lr_lyapunov
         )
         ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
         lagrange = jnp.where(

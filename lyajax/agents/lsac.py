@@ -178,14 +178,8 @@ def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int
     )
 
 
-class SafeSACParams(NamedTuple):
-    """The differentiated part of a :class:`SafeSACState`; gradients have the same names."""
-
-    actor: Any
-    critic: Any
-    safety_critic: Any
-    log_alpha: jax.Array
-    log_lagrange: jax.Array
+#: The differentiated parts, in :func:`losses` and in its gradients.
+SafeSACParams = C.params_type("SafeSACParams", "actor critic safety_critic log_alpha log_lagrange")
 
 
 def params_of(st: SafeSACState) -> SafeSACParams:
@@ -274,16 +268,8 @@ def apply_grads(
 ):
     """One Adam step of every part, then Polyak targets; lambda only moves when ``ready``."""
     hp = st.hparams
-    new = C.adam_steps(
-        tx,
-        st,
-        grads,
-        lr_scale,
-        actor=("opt_actor", hp.lr_actor),
-        critic=("opt_critic", hp.lr_critic),
-        safety_critic=("opt_safety", lr_safety),
-        log_alpha=("opt_alpha", hp.lr_alpha),
-    )
+    lrs = dict(actor=hp.lr_actor, critic=hp.lr_critic, log_alpha=hp.lr_alpha)
+    new = C.adam_steps(tx, st, grads, lr_scale, safety_critic=lr_safety, **lrs)
     log_lag, opt_m = C.lagrange_step(
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )

@@ -116,12 +116,8 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
     )
 
 
-class SACParams(NamedTuple):
-    """The differentiated part of a :class:`SACState`; its gradients have the same names."""
-
-    actor: Any
-    critic: Any
-    log_alpha: jax.Array
+#: The differentiated parts, in :func:`losses` and in its gradients.
+SACParams = C.params_type("SACParams", "actor critic log_alpha")
 
 
 def params_of(st: SACState) -> SACParams:
@@ -177,13 +173,7 @@ def apply_grads(tx, st: SACState, grads: SACParams, lr_scale) -> SACState:
     """One Adam step of actor, critics and log alpha, then Polyak targets (tau)."""
     hp = st.hparams
     new = C.adam_steps(
-        tx,
-        st,
-        grads,
-        lr_scale,
-        actor=("opt_actor", hp.lr_actor),
-        critic=("opt_critic", hp.lr_critic),
-        log_alpha=("opt_alpha", hp.lr_alpha),
+        tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic, log_alpha=hp.lr_alpha
     )
     targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
     return st._replace(**new, **targets)
