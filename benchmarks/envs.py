@@ -43,8 +43,9 @@ MJX_PREFIXES = ("halfcheetah", "half-cheetah", "ant", "fetch")
 
 
 def classic_names() -> list[str]:
-    """Registered envs that are not MJX (the ``all`` of this benchmark)."""
-    return [n for n in envs_jax.names() if not n.startswith(MJX_PREFIXES)]
+    """Registered state-vector envs that are not MJX (the ``all`` of this benchmark); the
+    pixel envs (``pong*``: 28 224 floats per observation) have ``benchmarks/pong_env.py``."""
+    return [n for n in envs_jax.names() if not n.startswith((*MJX_PREFIXES, "pong"))]
 
 
 def make_program(env: Any, params: Any, batch: int, steps: int):
