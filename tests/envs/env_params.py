@@ -1,7 +1,8 @@
 """Which registered env names the compiled env tests run (test_contract, test_gymnasium_adapter).
 
 Every name is a ``pytest.param``; the MJX ones are marked ``slow``, and all but ``MJX_IN_CI``
-are skipped unless ``LYAJAX_MJX_CONTRACT=1`` (so is ``pong``, see below): each MJX name costs several XLA programs of
+are skipped unless ``LYAJAX_MJX_CONTRACT=1`` (so is ``pong``, see below): each MJX name
+costs several XLA programs of
 more than 30 s on the 2-core CI machine, and one MJX name (plus the MJX parity tests in
 tests/envs/mjx/) keeps the MJX code path covered in CI.
 """
