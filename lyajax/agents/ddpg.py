@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import nets, optim
+from lyajax import nets, optim, reduction
 from lyajax.agents import common as C
 from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import sac as S
@@ -60,6 +60,9 @@ class Config(Traced):
         gamma: discount (code: 0.99).
         tau: target smoothing (0.005).
         noise_std: std of the Gaussian exploration noise in [-1, 1] units (GLC: 0.1).
+        group_lasso: (lambda1, lambda2) of thesis chapter 7's group lasso on the actor's
+            middle layers, applied as a proximal step after each actor step
+            (:mod:`lyajax.reduction`); (0, 0) = off.
     """
 
     objective: str = "cost"
@@ -71,9 +74,11 @@ class Config(Traced):
     gamma: float = traced(0.99)
     tau: float = traced(0.005)
     noise_std: float = traced(0.1)
+    group_lasso: tuple[float, ...] = (0.0, 0.0)
 
     def __post_init__(self):
         validate_ddpg(self, owner(self))
+        reduction.check_group_lasso(owner(self), self.group_lasso)
 
 
 Hparams = hparams_type(Config)
@@ -184,6 +189,10 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
         new = C.adam_steps(tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic)
+        if any(cfg.group_lasso):  # chapter 7: exact zeros by a proximal step, same step size
+            step = hp.lr_actor * lr_scale
+            new["actor"] = reduction.prox_group_lasso(new["actor"], *cfg.group_lasso, step)
+            aux = aux | {reduction.COMPRESSION: reduction.zero_share(new["actor"])}
         targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
         return st._replace(**new, **targets), aux
 
