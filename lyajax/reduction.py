@@ -19,13 +19,16 @@ approximation of the proximal operator of the sum, not that operator itself. Gro
 the prox sets to zero are exactly 0.0, so the compression ratio (zero weights / weights,
 chapter 7's definition, biases not counted) is measured by counting, not by a threshold.
 
-:func:`with_group_lasso` wraps any agent whose state has ``actor`` (a list of layer dicts)
-and ``hparams.lr_actor``; the penalties are carried in the state, so one compiled program
-can ``vmap`` over several (lambda1, lambda2), including the unregularised (0, 0).
+DDPG takes it as a config option, ``lyajax train --algo ddpg --set group_lasso=l1,l2``
+(:mod:`lyajax.agents.ddpg`; LDDPG and LAC not yet). :func:`with_group_lasso` wraps any
+agent whose state has ``actor`` (a list of layer dicts) and ``hparams.lr_actor``; the
+penalties are carried in the state, so one compiled program can ``vmap`` over several
+(lambda1, lambda2), including the unregularised (0, 0).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -35,6 +38,8 @@ import jax.numpy as jnp
 from lyajax.types import Agent
 
 _TINY = 1e-12
+#: metric of the share of exact zeros in the regularised layers after an update
+COMPRESSION = "train/actor_compression"
 
 
 def middle_layers(num_layers: int) -> tuple[int, ...]:
@@ -87,6 +92,24 @@ def compression(params: Sequence[dict], layers: Sequence[int] | None = None) -> 
     return [jnp.mean(params[i]["w"] == 0.0) for i in layers]
 
 
+def zero_share(params: Sequence[dict], layers: Sequence[int] | None = None) -> jax.Array:
+    """``[]`` zero weights / weights pooled over ``layers`` (default: the middle layers)."""
+    layers = middle_layers(len(params)) if layers is None else layers
+    zeros = sum(jnp.sum(params[i]["w"] == 0.0) for i in layers)
+    total = sum(params[i]["w"].size for i in layers)
+    return jnp.float32(0.0) if total == 0 else zeros / total
+
+
+def check_group_lasso(owner: str, value: Sequence[float]) -> None:
+    """A config's ``group_lasso``: two finite numbers >= 0 (``ValueError`` naming it)."""
+    ok = len(value) == 2 and all(math.isfinite(v) and v >= 0 for v in value)
+    if not ok:
+        raise ValueError(
+            f"{owner}.group_lasso = {tuple(value)}: expected two finite numbers >= 0 "
+            "(lambda1 on columns, lambda2 on rows), e.g. --set group_lasso=1e-3,1e-3"
+        )
+
+
 class GroupLassoState(NamedTuple):
     """An agent state with the penalties of its actor's group lasso.
 
@@ -130,9 +153,7 @@ def with_group_lasso(
         step = inner.hparams.lr_actor * lr_scale
         idx = middle_layers(len(inner.actor)) if layers is None else tuple(layers)
         actor = prox_group_lasso(inner.actor, st.lambdas[0], st.lambdas[1], step, idx)
-        zeros = sum(jnp.sum(actor[i]["w"] == 0.0) for i in idx)
-        total = sum(actor[i]["w"].size for i in idx)
-        metrics = dict(metrics) | {"train/actor_compression": zeros / max(total, 1)}
+        metrics = dict(metrics) | {COMPRESSION: zero_share(actor, idx)}
         return GroupLassoState(inner._replace(actor=actor), st.lambdas), metrics
 
     return Agent(init=init, act=act, update=update)

@@ -112,3 +112,29 @@ def test_wrapper_applies_the_prox_per_update_and_vmaps_over_penalties():
     assert comp[1] == pytest.approx(sum((m == 0).sum() for m in middle) / (16 * 16 + 16 * 8))
     action = agent.act(None, jax.tree.map(lambda x: x[1], st), jnp.ones(4), True)[0]
     assert action.shape == (1,)
+
+
+def test_ddpg_group_lasso_option():
+    from lyajax.agents import ddpg
+    from lyajax.overrides import parse_sets
+    from lyajax.types import OffPolicyBatch, Transition
+
+    base = ddpg.default_config("cartpole-cost")
+    assert base.group_lasso == (0.0, 0.0)
+    changes, _ = parse_sets(["group_lasso=0.5,0.25"], {"agent": base})
+    assert changes["agent"]["group_lasso"] == (0.5, 0.25)
+    for bad in ((-1.0, 0.0), (0.1,), (float("nan"), 0.0)):
+        with pytest.raises(ValueError, match="group_lasso"):
+            ddpg.Config(group_lasso=bad)
+    cfg = ddpg.Config(actor_hidden=(16, 16, 8), critic_hidden=(8,), lr_actor=0.05,
+                      group_lasso=(40.0, 0.0))  # fmt: skip
+    agent = ddpg.make(4, 1, cfg)
+    sizes = {"obs": (8, 4), "action": (8, 1), "next_obs": (8, 4)}
+    keys = jax.random.split(jax.random.key(1), len(Transition._fields))
+    tr = Transition(*(jax.random.normal(k, sizes.get(f, (8,)))
+                      for k, f in zip(keys, Transition._fields, strict=True)))  # fmt: skip
+    batch = OffPolicyBatch(tr, tr, jnp.zeros((), bool), None)
+    st, metrics = jax.jit(lambda k: agent.update(k, agent.init(k), batch))(jax.random.key(0))
+    zero = [float(c) for c in R.compression(st.actor)]
+    assert zero[0] == 0.0 and zero[-1] == 0.0 and zero[1] > 0.0  # middle layers only
+    assert float(metrics[R.COMPRESSION]) == pytest.approx(R.zero_share(st.actor))
