@@ -8,7 +8,8 @@ keeps ``(s, a, c, s', a')`` with ``a'`` the policy's action at the true next sta
 Steps after the episode's end are masked out (``alive``).
 
 The residual of one transition is ``L(s') - L(s) + alpha3 c`` computed by the same
-function the agents train with, :func:`lyajax.losses.lyapunov.lyapunov_delta`, applied to a
+function the agents train with, :func:`lyajax.losses.lyapunov.decrease_condition` (its
+actor-critic form; for LPPO the ratio is 1 on the policy's own transitions), applied to a
 batch of one transition (its batch mean is then the transition's own value).
 """
 
@@ -113,8 +114,8 @@ def residuals(spec: LyapunovSpec, agent_state: Any, steps: Steps) -> dict:
 def decrease_residual(
     lyapunov_next: jax.Array, lyapunov: jax.Array, cost: jax.Array, alpha3: jax.Array
 ) -> jax.Array:
-    """``[N]`` per-transition ``L(s') - L(s) + alpha3 c`` via ``losses.lyapunov.lyapunov_delta``."""
-    one = lambda nxt, cur, c: LY.lyapunov_delta(nxt[None], cur[None], c[None], alpha3)
+    """``[N]``, per transition, ``L(s') - L(s) + alpha3 c`` (``LY.decrease_condition``)."""
+    one = lambda nxt, cur, c: LY.decrease_condition(nxt[None], cur[None], c[None], alpha3)
     return jax.vmap(one)(lyapunov_next, lyapunov, cost)
 
 
