@@ -76,6 +76,14 @@ Reliability (same settings, other keys; the test pins key 0, where every asserti
   2 of 2, key 2: 1 of 4). The test pins key 0; a different jax/XLA numerics path is a
   fresh draw and may need another key or a larger budget.
 
+Another 2-core machine (2026-12-16, same jax 0.10.2, another CPU, so XLA's CPU code differs
+in the last bits: a fresh draw) with key 0: LSAC seed 0 drops the pole (safe-start length
+201) and crosses x = 4 in 24 % of the safe-start episodes (safety cost 14.4), seed 1 keeps
+it (0 violations, 0.006); reward-SAC violates in 7 % and 1 % (1.61, 0.66). So at 4e4 steps
+the claim holds for about half of the seeds, not for a pinned key, and this test is marked
+``heavy`` (``make test-all``) rather than run in CI as a check that can flip with the CPU;
+the budget that makes it reliable has not been measured.
+
 Runtime: the two programs run in two threads; 3 passed in 127 s wall (206 s CPU, compile
 included) on the 2-core machine at a load of ~1.5; 430 s wall when run one after the
 other on the same cores shared with a load of ~9.
@@ -96,7 +104,7 @@ from lyajax.agents import lsac, sac
 from lyajax.rollout import evaluate
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.heavy]
 
 ENV = "cartpole-safe"
 HIDDEN = (64, 64)
