@@ -164,7 +164,10 @@ def build_sweep(
     grid_groups = SW.groups(grid, kinds)
     for k, group in enumerate(grid_groups):
         gsets = [*sets, *group["static"]]
-        gmod, gconfigs, genv, gparams = _assemble(algo, env_name, gsets, steps)
+        # the group's program is built with its first point's values (the static fields'
+        # defaults alone may be invalid together, e.g. lyapunov=cost with alpha3 = 1)
+        first = [*gsets, *group["points"][0][1]]
+        gmod, gconfigs, genv, gparams = _assemble(algo, env_name, first, steps)
         hps, eps = [], []
         for _, traced in group["points"]:
             try:

@@ -64,10 +64,10 @@ CASES = [
     (NEW + ["--out", "{out}", "--set", "batch_size=3e9"], "train.batch_size = 3e9 is outside"),
     (NEW + ["--out", "{out}", "--set", "batch_size=-1"], "OffPolicyConfig.batch_size = -1"),
     (NEW + ["--out", "{out}", "--set", "eval_episodes=0"], "eval_episodes = 0"),
-    (NEW + ["--out", "{out}", "--set", "gamma=1.5"], "SACConfig.gamma = 1.5"),
+    (NEW + ["--out", "{out}", "--set", "gamma=1.5"], "sac.Config.gamma = 1.5"),
     (NEW + ["--out", "{out}", "--set", "hidden=abc"], "agent.hidden: cannot parse 'abc'"),
-    (NEW + ["--out", "{out}", "--set", "hidden=0,4"], "SACConfig.hidden = (0, 4)"),
-    (LAC + ["--out", "{out}", "--set", "gamma=1.5"], "LACConfig.gamma = 1.5"),
+    (NEW + ["--out", "{out}", "--set", "hidden=0,4"], "sac.Config.hidden = (0, 4)"),
+    (LAC + ["--out", "{out}", "--set", "gamma=1.5"], "lac.Config.gamma = 1.5"),
     # env parameters
     (NEW + ["--out", "{out}", "--set", "env.gravity=nan"], "gravity = nan is not finite"),
     (NEW + ["--out", "{out}", "--set", "env.length=inf"], "length = inf is not finite"),

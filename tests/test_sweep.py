@@ -97,13 +97,13 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
 
 def test_static_field_runs_groups_and_merges_resumably(tmp_path):
     out = tmp_path / "r"
-    items = ["--sweep", "lyapunov_hidden=(8,8),(16,16)", "--sweep", "alpha3=0.5,1.0"]
+    items = ["--sweep", "lyapunov=value,cost", "--sweep", "alpha3=0.5,0.8"]
     assert _train(out, *items, "--max-chunks", "1") == 0  # stops inside group 0
     assert (out / "group-0" / runs.CHECKPOINT).is_file()
     assert not (out / "group-1" / runs.METRICS).exists()
     assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0
     parent = json.loads((out / runs.CONFIG).read_text())
-    assert parent["groups"] == 2 and parent["sweep"]["kinds"]["lyapunov_hidden"] == "static"
+    assert parent["groups"] == 2 and parent["sweep"]["kinds"]["lyapunov"] == "static"
     table = runs.read_metrics(out / runs.METRICS)
     assert sorted(set(table["sweep"].astype(int))) == [0, 1, 2, 3]
     g1 = runs.read_metrics(out / "group-1" / runs.METRICS)
