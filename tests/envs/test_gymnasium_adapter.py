@@ -92,7 +92,8 @@ def test_vector_env_matches_single_env_and_autoresets_same_step():
         np.testing.assert_allclose(vinfo["cost"], info["cost"], rtol=1e-6)
         assert vterm.tolist() == [terminated] * num_envs
         assert vtrunc.tolist() == [truncated] * num_envs
-        np.testing.assert_allclose(vinfo["final_obs"], np.broadcast_to(obs, vobs.shape))
+        # float32: the vmapped and the single program may differ in the last bit
+        np.testing.assert_allclose(vinfo["final_obs"], np.broadcast_to(obs, vobs.shape), rtol=1e-6)
         if t < 3:
             np.testing.assert_allclose(vobs, np.broadcast_to(obs, vobs.shape), rtol=1e-6)
             assert not vinfo["_final_obs"].any()

@@ -75,9 +75,14 @@ def test_physics_matches_mj_step_elliptic(ant_elliptic, resync_parity):
     env, params, step = ant_elliptic
     state = start_state(env, 0)
     dq, dv, _ = resync_parity(step, state, params, env.sim.mj_model, env.frame_skip, N_STEPS)
-    print(f"ant (elliptic): max |dqpos| {dq.max():.2e}, max |dqvel| {dv.max():.2e}")
-    # float32 vs float64 through RK4 and contact onsets: see module docstring
-    assert dq.max() < 1e-3 and dv.max() < 2e-2
+    print(f"ant (elliptic): max |dqpos| {dq.max():.2e}, max |dqvel| {dv.max():.2e}, "
+          f"median |dqvel| {np.median(dv):.2e}")  # fmt: skip
+    # float32 vs float64 through RK4 and contact onsets: see module docstring. The largest
+    # qvel step difference is where a contact starts and depends on the CPU's float32 code:
+    # 2.3e-3 on one 2-core machine, 9.0e-2 on another (same jax/mujoco, 2026-12-16); the
+    # typical step agrees far closer (median bound below).
+    assert dq.max() < 1e-3 and dv.max() < 0.2
+    assert np.median(dv) < 1e-4
 
 
 def test_reward_obs_and_safety_cost_match_gymnasium(ant_elliptic, gym_ant):

@@ -197,9 +197,11 @@ def test_fast_solver_drift(resync_parity):
         f"median {np.median(dq):.2e}; qvel max {dv.max():.2e} median {np.median(dv):.2e}"
     )
     # measured on CPU (jax 0.10.2): steps without contact changes agree to float32 noise
-    # (median |dqpos| ~1e-7); steps with contact changes drift up to ~0.13 in qpos.
+    # (median |dqpos| ~1e-7); steps with contact changes drift up to ~0.13 in qpos on one
+    # 2-core machine and 0.70 on another (same versions, other CPU, 2026-12-16): the one
+    # Newton iteration amplifies last-bit differences at contact changes.
     assert np.median(dq) < 1e-4
-    assert dq.max() < 0.5
+    assert dq.max() < 1.5
 
 
 def test_render_smoke(safe, tmp_path):
