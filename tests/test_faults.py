@@ -13,7 +13,7 @@ import os
 
 import pytest
 
-from lyajax import cli, runs
+from lyajax import cli, runs, train_command
 
 NEW = ["train", "--algo", "sac", "--env", "cartpole-cost", "--no-progress"]
 LAC = ["train", "--algo", "lac", "--env", "cartpole-cost", "--no-progress"]
@@ -111,7 +111,7 @@ def no_training(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("bad input reached train_run")
 
-    monkeypatch.setattr(cli, "train_run", refuse)
+    monkeypatch.setattr(train_command, "train_run", refuse)
 
 
 @pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(c[0][1:])[-60:] for c in CASES])
