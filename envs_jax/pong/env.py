@@ -84,6 +84,10 @@ class Pong:
     obs_size: int = OBS_SIZE
     action_size: int = G.NUM_ACTIONS
     max_steps: int = 1_000_000
+    # evaluation length the training loops use when none is set: 27 000 agent steps = the
+    # ALE's 108 000-frame episode cap (a 10**6-step evaluation scan would be hours)
+    eval_horizon: ClassVar[int] = 27_000
+    obs_shape: ClassVar[tuple] = OBS_SHAPE  # state.obs.reshape(obs_shape) is the image
     PARAM_LIMITS: ClassVar[dict] = {
         "paddle_speed": (0.0, 64.0, False),
         "paddle_smoothing": (0.0, 0.99, False),
@@ -106,6 +110,11 @@ class Pong:
             high=np.full(OBS_SIZE, 255, np.float32),
             shape=(OBS_SIZE,),
         )
+
+    @property
+    def has_safety_cost(self) -> bool:
+        """False for ``pong`` (safety cost identically 0): the Lyapunov agents refuse it."""
+        return self.safe
 
     @property
     def action_space(self) -> Discrete:

@@ -40,6 +40,15 @@ Choices, thesis (default) vs original code (named option):
   last 100 episodes) exceeds its running maximum (initially 0), which is then updated, and
   ALWAYS also x1.01. ``alpha3_adaptive=False`` holds alpha3 at the bound.
 
+Pong-Safe (``default_config("pong-safe")``, Table 5-1 Pong-Safe column and thesis §5-3-1):
+the Nature CNN policy with a categorical head (PPO's settings for pong), the Lyapunov head
+one dense layer on the shared CNN trunk (``lyapunov_net="policy_head"``; thesis: the
+Lyapunov and value networks share the policy network's parameters plus one dense layer
+each), L target the cost, and alpha3 = 0.005 held fixed (``alpha3_adaptive=False``): the
+table marks only the other columns' alpha3 with the adaptive footnote. The code's Atari
+run instead starts an adaptive alpha3 at 1e-9 with cap 0.1 (notes §1.6): ``--set
+alpha3_adaptive=true --set alpha3_rule=code --set alpha3_max=0.1``.
+
 Measurements of these choices at small budgets (Point-Circle, CPU): experiments/RESULTS.md,
 "LPPO at small budgets".
 """
@@ -56,7 +65,6 @@ from lyajax import metrics as M
 from lyajax import nets
 from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
-from lyajax.distributions import gaussian_log_prob
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lyapunov as LY
 from lyajax.losses import ppo as ppo_loss
@@ -98,6 +106,12 @@ class Config(ppo.Config):
         check_range(owner, "lagrange_lr", self.lagrange_lr, 0.0)
         check_range(owner, "alpha3_init", self.alpha3_init, 0.0, 1e3, lo_open=True)
         check_range(owner, "alpha3_max", self.alpha3_max, self.alpha3_init, 1e3)
+        if self.network == "nature_cnn" and self.lyapunov_net == "separate":
+            raise ValueError(
+                f"{owner}.lyapunov_net = 'separate' is a tanh MLP; with network = "
+                "'nature_cnn' the Lyapunov head shares the CNN trunk (thesis §5-3-1); "
+                "allowed: lyapunov_net = 'policy_head'"
+            )
 
 
 Hparams = hparams_type(Config)
@@ -108,8 +122,16 @@ _ALPHA3_MAX = {"point-circle": 0.8, "ant": 0.2, "halfcheetah": 0.2, "half-cheeta
 _ALPHA3_MAX["quadrotor"] = 0.2
 
 
+# Table 5-1 Pong-Safe: alpha3 0.005 without the adaptive footnote; the Lyapunov head on the
+# shared CNN trunk (thesis §5-3-1). "pong" also matches "pong-safe".
+_PIXEL = {"pong": dict(alpha3_max=0.005, alpha3_adaptive=False, lyapunov_net="policy_head")}
+
+
 def default_config(env_name: str) -> Config:
     """LPPO defaults for ``env_name`` from Table 5-1 (else baselines, bound 0.2)."""
+    pixel = next((v for k, v in _PIXEL.items() if env_name.startswith(k)), None)
+    if pixel is not None:
+        return Config(**pixel, **ppo.table_5_1(env_name))
     bound = next((v for k, v in _ALPHA3_MAX.items() if env_name.startswith(k)), 0.2)
     return Config(alpha3_max=bound, **ppo.table_5_1(env_name))
 
@@ -121,7 +143,7 @@ def lyapunov_values(params: dict, obs: jax.Array, cfg: Config) -> jax.Array:
     """L(s) ``[...]`` of ``obs [..., obs]``: the separate net, or a head on the policy trunk."""
     if cfg.lyapunov_net == "separate":
         return common.value_apply(params["lyapunov"], obs, cfg.activation)
-    h = common.policy_features(params["policy"], obs, cfg.activation)
+    h = common.features(params["policy"], obs, cfg)
     return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
 
 
@@ -130,7 +152,7 @@ def init_lyapunov_params(key, *, obs_size: int, cfg: Config) -> dict:
     if cfg.lyapunov_net == "separate":
         out = {"lyapunov": common.value_init(key, obs_size, cfg.hidden)}
     else:
-        out = {"lyapunov": nets.dense_init(key, cfg.hidden[-1], 1, "orthogonal", 1.0)}
+        out = {"lyapunov": nets.dense_init(key, common.feature_size(cfg), 1, "orthogonal", 1.0)}
     if cfg.lagrange_update == "log_adam":  # learned by the joint Adam, as the code (notes §1.6)
         out[LOG_LAGRANGE] = jnp.log(jnp.float32(cfg.lagrange_init))
     return out
@@ -192,8 +214,8 @@ def lyapunov_loss(params: dict, mb: dict, state, r: jax.Array, *, cfg: Config):
 def projected_multiplier(state, batch: dict, cfg: Config) -> jax.Array:
     """``max(0, lambda + lagrange_lr * L_lambda)`` at the updated params (Alg. 4)."""
     p = state.params
-    mean, log_std = common.policy_apply(p["policy"], batch["obs"], cfg.activation)
-    r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
+    dist = common.dist_apply(p["policy"], batch["obs"], cfg)
+    r = jnp.exp(common.dist_log_prob(dist, batch["action"], cfg) - batch["log_prob"])
     l_s, l_next = lyapunov_values(p, batch["obs"], cfg), lyapunov_values(p, batch["next_obs"], cfg)
     delta = LY.decrease_condition(l_next, l_s, batch["safety_cost"], state.duals["alpha3"], ratio=r)
     lam = state.duals["lagrange_multiplier"] + state.hparams.lagrange_lr * delta

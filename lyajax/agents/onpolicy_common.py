@@ -10,6 +10,15 @@
 - :class:`OnPolicyState`, the agent-state convention of the on-policy trainer: a NamedTuple
   with an ``hparams`` field (the trainer swaps it in to vmap over hyperparameters).
 - :func:`make_act` (the policy's ``act``), shared by the PPO and CPO families.
+- The PPO family's network choice (``Config.action_dist`` x ``Config.network``):
+  :func:`dist_init` / :func:`dist_apply` / :func:`dist_log_prob` / :func:`dist_entropy`,
+  :func:`head_init` / :func:`head_apply` (value-like outputs) and :func:`make_dist_act`.
+  ``"gaussian"`` x ``"mlp"`` is exactly the Gaussian MLP above; ``"categorical"`` puts a
+  softmax head (logits, gain 0.01) over the env's ``Discrete(n)`` actions on the trunk;
+  ``"nature_cnn"`` is the pixel trunk of thesis §5-3-1 (:mod:`lyajax.nets_cnn`: 32 8x8/4,
+  64 4x4/2, 64 3x3/1, dense 512, ReLU, input / 255) shared by the policy and every scalar
+  head (value, Lyapunov, safety value: one dense layer each on its 512 features, as the
+  thesis says for LPPO on Pong-Safe and as baselines' CNN policy shares its value head).
 """
 
 from __future__ import annotations
@@ -22,12 +31,14 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from lyajax import nets, optim
-from lyajax.distributions import gaussian_log_prob, gaussian_sample
+from lyajax import categorical, nets, nets_cnn, optim
+from lyajax.distributions import gaussian_entropy, gaussian_log_prob, gaussian_sample
 
 SQRT2 = math.sqrt(2.0)
 OBS_CLIP = 10.0  # VecNormalize clipob (reference notes §1.6)
 OBS_EPS = 1e-8
+ACTION_DISTS = ("gaussian", "categorical")  # Config.action_dist
+NETWORKS = ("mlp", "nature_cnn")  # Config.network
 
 
 class RunningStats(NamedTuple):
@@ -120,6 +131,107 @@ def make_act(normalize: bool, activation: str = "tanh") -> Callable:
         mean, log_std = policy_apply(state.params["policy"], x, activation)
         action, log_prob = sample_action(key, mean, log_std, deterministic)
         return action, {"log_prob": log_prob, "mean": mean, "log_std": log_std}
+
+    return act
+
+
+# --- the PPO family's policy / network choice -------------------------------------------
+# ``config`` below is a ``ppo.Config`` (fields action_dist, network, hidden, activation,
+# init_log_std, normalize_obs). Every "gaussian" x "mlp" path calls the functions above
+# with the same operations as before, so continuous runs are unchanged bit for bit.
+
+
+def _cnn(config) -> bool:
+    return config.network == "nature_cnn"
+
+
+def feature_size(config) -> int:
+    """Width of the policy trunk's features (a shared head's input)."""
+    return nets_cnn.HIDDEN if _cnn(config) else int(config.hidden[-1])
+
+
+def dist_init(key, obs_size: int, action_size: int, config) -> dict:
+    """Policy params for ``config.action_dist`` x ``config.network``.
+
+    - gaussian, mlp: :func:`policy_init` (``trunk``, ``mean``, ``log_std``);
+    - categorical, mlp: ``trunk`` and ``logits`` (dense ``[hidden[-1], n]``, gain 0.01);
+    - categorical, nature_cnn: :func:`lyajax.nets_cnn.init` with the ``policy`` head only
+      (``trunk`` = convs + dense 512, ``policy`` = logits ``[512, n]``, gain 0.01).
+    """
+    if _cnn(config):
+        return nets_cnn.init(key, action_size, heads=("policy",))
+    if config.action_dist == "gaussian":
+        return policy_init(key, obs_size, action_size, config.hidden, config.init_log_std)
+    k_trunk, k_logits = jax.random.split(key)
+    trunk = nets.mlp_init(k_trunk, [obs_size, *config.hidden], init="orthogonal", gain=SQRT2)
+    logits = nets.dense_init(k_logits, config.hidden[-1], action_size, "orthogonal", 0.01)
+    return {"trunk": trunk, "logits": logits}
+
+
+def features(params, obs: jax.Array, config) -> jax.Array:
+    """Trunk features ``[..., feature_size]`` of ``obs [..., obs]`` (pixels: ``/ 255`` inside)."""
+    if _cnn(config):
+        return nets_cnn.trunk(params, obs)
+    return policy_features(params, obs, config.activation)
+
+
+def dist_apply(params, obs: jax.Array, config) -> dict:
+    """Distribution parameters at ``obs``: ``{"mean", "log_std"}`` ``[..., act]`` (Gaussian)
+    or ``{"logits"}`` ``[..., n]`` (categorical)."""
+    if config.action_dist == "gaussian":
+        mean, log_std = policy_apply(params, obs, config.activation)
+        return {"mean": mean, "log_std": log_std}
+    head = params["policy"] if _cnn(config) else params["logits"]
+    h = features(params, obs, config)
+    return {"logits": h @ head["w"] + head["b"]}
+
+
+def dist_log_prob(dist: dict, action: jax.Array, config) -> jax.Array:
+    """log pi(a) ``[...]`` of ``action`` (``[..., act]`` float or ``[...]`` int32)."""
+    if config.action_dist == "gaussian":
+        return gaussian_log_prob(action, dist["mean"], dist["log_std"])
+    return categorical.log_prob(action, dist["logits"])
+
+
+def dist_entropy(dist: dict, config) -> jax.Array:
+    """Entropy ``[...]`` of the policy distribution."""
+    if config.action_dist == "gaussian":
+        return gaussian_entropy(dist["log_std"])
+    return categorical.entropy(dist["logits"])
+
+
+def head_init(key, obs_size: int, config) -> Any:
+    """A scalar head (value, Lyapunov, safety value): its own tanh MLP ``[obs, *hidden, 1]``
+    (:func:`value_init`), or with the Nature CNN one dense ``[512, 1]`` (gain 1) on the
+    policy's shared trunk."""
+    if _cnn(config):
+        return nets.dense_init(key, nets_cnn.HIDDEN, 1, "orthogonal", nets_cnn.HEAD_GAINS["value"])
+    return value_init(key, obs_size, config.hidden)
+
+
+def head_apply(params: dict, name: str, obs: jax.Array, config) -> jax.Array:
+    """The scalar head ``params[name]`` at ``obs [..., obs]`` -> ``[...]`` (:func:`head_init`)."""
+    if _cnn(config):
+        h = features(params["policy"], obs, config)
+        return (h @ params[name]["w"] + params[name]["b"])[..., 0]
+    return value_apply(params[name], obs, config.activation)
+
+
+def make_dist_act(config) -> Callable:
+    """``act`` of the PPO family: :func:`make_act` for the Gaussian policy; for the
+    categorical one an int32 ``[]`` action (sampled, or the mode when ``deterministic``)
+    with extras ``log_prob []`` and ``logits [n]``."""
+    if config.action_dist == "gaussian":
+        return make_act(config.normalize_obs, config.activation)
+
+    def act(key, state, obs, deterministic=False):
+        x = normalize_obs(state.obs_stats, obs, config.normalize_obs)
+        logits = dist_apply(state.params["policy"], x, config)["logits"]
+        if deterministic:
+            action = categorical.mode(logits)
+        else:
+            action = categorical.sample(key, logits)
+        return action, {"log_prob": categorical.log_prob(action, logits), "logits": logits}
 
     return act
 

@@ -13,6 +13,21 @@ Table 5-1); reference notes §1.6 lists what PPO2 does. Defaults and sources:
 - the value target bootstraps through time-limit truncations from the true next
   observation (baselines treats them as terminals: a known bug, not reproduced).
 
+Pixel, discrete-action envs (``pong``, ``pong-safe``; ``action_dist="categorical"``,
+``network="nature_cnn"``, see ``onpolicy_common``), defaults and sources:
+
+- Table 5-1, Pong-Safe column: 4 minibatches (the table's "minibatch size 4" is the
+  baselines ``nminibatches`` = 4 of the code, notes §1.6), GAE lambda 0.95, entropy
+  coefficient 0.01, lr 2.5e-4 (linearly decayed), gamma 0.99;
+- original code / baselines Atari PPO2 (notes §1.6): 4 epochs, clip 0.1, no observation
+  normalisation (pixels are divided by 255 in the network instead), value-loss weight 0.5,
+  gradient clip 0.5; its loop (8 envs x 128 steps, 2e7 steps) is an ``OnPolicyConfig``;
+- thesis §5-3-1: the Nature CNN trunk (32 8x8/4, 64 4x4/2, 64 3x3/1, 512, ReLU) shared by
+  the policy logits and the value head (one dense layer each).
+
+:func:`config_for_env` sets the two network fields from an env's spaces (a ``Discrete``
+action space: categorical; an ``obs_shape`` of rank 3: the Nature CNN).
+
 Not done: baselines' reward normalisation (``VecNormalize`` return scaling) - rewards are
 used as the env gives them.
 
@@ -31,7 +46,6 @@ import jax.numpy as jnp
 
 from lyajax import nets, optim
 from lyajax.agents import onpolicy_common as common
-from lyajax.distributions import gaussian_entropy, gaussian_log_prob
 from lyajax.hparams import Traced, hparams_type, owner, traced
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
@@ -61,6 +75,8 @@ class Config(Traced):
     normalize_advantages: bool = True  # per-minibatch advantage normalisation (baselines)
     normalize_obs: bool = True  # running observation normalisation (baselines VecNormalize)
     init_log_std: float = 0.0  # initial state-independent log-std (baselines)
+    action_dist: str = "gaussian"  # "gaussian" (Box actions) or "categorical" (Discrete(n))
+    network: str = "mlp"  # "mlp" (hidden, activation) or "nature_cnn" (pixels, thesis §5-3-1)
 
     def __post_init__(self):
         self._validate(owner(self))
@@ -79,6 +95,18 @@ class Config(Traced):
         check_range(owner, "max_grad_norm", self.max_grad_norm, 0.0)
         check_range(owner, "adam_eps", self.adam_eps, 0.0, lo_open=True)
         check_range(owner, "init_log_std", self.init_log_std, -20.0, 2.0)
+        check_choice(owner, "action_dist", self.action_dist, common.ACTION_DISTS)
+        check_choice(owner, "network", self.network, common.NETWORKS)
+        if self.network == "nature_cnn" and self.action_dist != "categorical":
+            raise ValueError(
+                f"{owner}.network = 'nature_cnn' needs action_dist = 'categorical' (the "
+                f"pixel envs have discrete actions), got action_dist = {self.action_dist!r}"
+            )
+        if self.network == "nature_cnn" and self.normalize_obs:
+            raise ValueError(
+                f"{owner}.normalize_obs = True with network = 'nature_cnn': pixels are "
+                "scaled by 1/255 inside the network; allowed: normalize_obs = False"
+            )
 
 
 Hparams = hparams_type(Config)
@@ -91,6 +119,19 @@ _TABLE_5_1 = {
     "halfcheetah": dict(num_minibatches=32, learning_rate=3e-4),
     "half-cheetah": dict(num_minibatches=32, learning_rate=3e-4),
     "quadrotor": dict(num_minibatches=16, learning_rate=1e-3),
+    # Pong-Safe column (4 minibatches, ent 0.01, lr 2.5e-4) plus what the code's baselines
+    # Atari PPO2 fixes (notes §1.6: 4 epochs, clip 0.1, no VecNormalize) and the network
+    # of thesis §5-3-1; "pong" also matches "pong-safe"
+    "pong": dict(
+        num_minibatches=4,
+        learning_rate=2.5e-4,
+        ent_coef=0.01,
+        num_epochs=4,
+        clip_eps=0.1,
+        normalize_obs=False,
+        action_dist="categorical",
+        network="nature_cnn",
+    ),
 }
 
 
@@ -105,6 +146,19 @@ def table_5_1(env_name: str) -> dict:
 def default_config(env_name: str) -> Config:
     """PPO defaults for ``env_name`` (Table 5-1 where it has a column, else baselines)."""
     return Config(**table_5_1(env_name))
+
+
+def config_for_env(config: Config, env: Any) -> Config:
+    """``config`` with ``action_dist`` / ``network`` set from ``env``'s spaces: a ``Discrete``
+    action space (one with an ``n``) -> categorical; an ``obs_shape`` of rank 3 (an image,
+    e.g. Pong's ``(84, 84, 4)``) -> the Nature CNN without observation normalisation.
+    Other envs: ``config`` unchanged."""
+    changes = {}
+    if hasattr(getattr(env, "action_space", None), "n"):
+        changes["action_dist"] = "categorical"
+    if len(getattr(env, "obs_shape", ())) == 3:
+        changes |= {"network": "nature_cnn", "normalize_obs": False}
+    return dataclasses.replace(config, **changes) if changes else config
 
 
 class Hooks(NamedTuple):
@@ -135,8 +189,9 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
 def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -> Agent:
     """The PPO-family agent: baselines PPO2 update plus the extensions in ``hooks``.
 
-    ``act`` returns extras ``log_prob []``, ``mean [act]``, ``log_std [act]``
-    (:func:`lyajax.agents.onpolicy_common.make_act`); ``init`` is :func:`init_state` and
+    ``act`` returns extras ``log_prob []``, ``mean [act]``, ``log_std [act]`` (categorical:
+    ``log_prob []``, ``logits [n]``; :func:`lyajax.agents.onpolicy_common.make_dist_act`);
+    ``init`` is :func:`init_state` and
     ``update(key, state, rollout, lr_scale=1.0)`` is :func:`update_step`.
     """
     tx = optim.adam(eps=config.adam_eps, max_grad_norm=config.max_grad_norm or None)
@@ -147,7 +202,7 @@ def make_family(obs_size: int, action_size: int, config: Config, hooks: Hooks) -
     def update(key, state, rollout, lr_scale=1.0):
         return update_step(key, state, rollout, lr_scale, config, hooks, tx)
 
-    act = common.make_act(config.normalize_obs, config.activation)
+    act = common.make_dist_act(config)
     return Agent(init=init, act=act, update=update)
 
 
@@ -158,10 +213,8 @@ def init_state(
     a fresh normaliser, ``hooks.init_duals`` as float32; ``hparams`` defaults to the config's."""
     k_pi, k_v, k_x = jax.random.split(key, 3)
     params = {
-        "policy": common.policy_init(
-            k_pi, obs_size, action_size, config.hidden, config.init_log_std
-        ),
-        "value": common.value_init(k_v, obs_size, config.hidden),
+        "policy": common.dist_init(k_pi, obs_size, action_size, config),
+        "value": common.head_init(k_v, obs_size, config),
     }
     params.update(hooks.init_params(k_x))
     return common.OnPolicyState(
@@ -182,11 +235,10 @@ def prepare_batch(state, rollout: Any, config: Config, hooks: Hooks) -> dict:
     ``log_prob``, safety cost and done flags, plus the fields of ``hooks.prepare``.
     """
     tr, hp = rollout.transitions, state.hparams
-    act_name = config.activation
     norm = lambda o: common.normalize_obs(state.obs_stats, o, config.normalize_obs)
     obs, next_obs = norm(tr.obs), norm(tr.next_obs)
-    v = common.value_apply(state.params["value"], obs, act_name)
-    v_next = common.value_apply(state.params["value"], next_obs, act_name)
+    v = common.head_apply(state.params, "value", obs, config)
+    v_next = common.head_apply(state.params, "value", next_obs, config)
     adv, ret = gae_batch(tr.reward, v, v_next, tr.terminated, tr.truncated, hp.gamma, hp.gae_lambda)
     batch = {
         "obs": obs,
@@ -211,14 +263,14 @@ def minibatch_loss(params, mb: dict, state, config: Config, hooks: Hooks):
     PPO2-clipped) value loss; ``hooks.loss`` gets the ``[B]`` ratio with gradient.
     Returns ``(loss, metrics)``.
     """
-    hp, act_name = state.hparams, config.activation
-    mean, log_std = common.policy_apply(params["policy"], mb["obs"], act_name)
-    log_prob = gaussian_log_prob(mb["action"], mean, log_std)
+    hp = state.hparams
+    dist = common.dist_apply(params["policy"], mb["obs"], config)
+    log_prob = common.dist_log_prob(dist, mb["action"], config)
     adv = ppo_loss.normalize(mb["adv"]) if config.normalize_advantages else mb["adv"]
     pg, diag = ppo_loss.policy_loss(log_prob, mb["log_prob"], adv, hp.clip_eps)
-    v = common.value_apply(params["value"], mb["obs"], act_name)
+    v = common.head_apply(params, "value", mb["obs"], config)
     vf = ppo_loss.value_loss(v, mb["value"], mb["ret"], hp.clip_eps, config.clip_value_loss)
-    entropy = jnp.mean(gaussian_entropy(log_std))
+    entropy = jnp.mean(common.dist_entropy(dist, config))
     extra, extra_metrics = hooks.loss(params, mb, state, ppo_loss.ratio(log_prob, mb["log_prob"]))
     loss = pg + hp.vf_coef * vf - hp.ent_coef * entropy + extra
     metrics = {

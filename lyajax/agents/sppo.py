@@ -18,6 +18,9 @@ is maximised, the safety term is a cost) and ascended over ``lambda >= 0``.
   the updated policy (thesis §4-3 refers to the updates of Algorithm 4). The code learns
   log lambda by Adam (notes §1.7(a)): not implemented. ``lagrange_init = 1`` (code
   lambda_0); ``lagrange_lr = 0.05`` chosen as for LPPO (neither source gives it).
+- Pixel envs (``pong-safe``): PPO's pong settings; V_c is one dense layer on the shared
+  Nature CNN trunk, like V (``onpolicy_common.head_init``). The thesis runs only PPO and
+  LPPO on Pong-Safe (§5-4); SPPO there is our extension.
 """
 
 from __future__ import annotations
@@ -30,7 +33,6 @@ import jax.numpy as jnp
 from lyajax import metrics as M
 from lyajax.agents import onpolicy_common as common
 from lyajax.agents import ppo
-from lyajax.distributions import gaussian_log_prob
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import ppo as ppo_loss
 from lyajax.losses.gae import gae_batch
@@ -76,8 +78,7 @@ def safety_surrogate(r, safety_adv, clip_eps, clip: bool):
 def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
     """SPPO agent; see the module docstring for every choice."""
     cfg = config or Config()
-    act_name = cfg.activation
-    vc = lambda params, obs: common.value_apply(params["safety_value"], obs, act_name)
+    vc = lambda params, obs: common.head_apply(params, "safety_value", obs, cfg)
 
     def prepare(state, rollout, batch):
         tr, hp = rollout.transitions, state.hparams
@@ -100,8 +101,8 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
 
     def post_update(state, batch, rollout):
         hp = state.hparams
-        mean, log_std = common.policy_apply(state.params["policy"], batch["obs"], act_name)
-        r = jnp.exp(gaussian_log_prob(batch["action"], mean, log_std) - batch["log_prob"])
+        dist = common.dist_apply(state.params["policy"], batch["obs"], cfg)
+        r = jnp.exp(common.dist_log_prob(dist, batch["action"], cfg) - batch["log_prob"])
         surr = safety_surrogate(r, batch["safety_adv"], hp.clip_eps, cfg.clip_safety_surrogate)
         constraint = jnp.mean(batch["safety_ret"]) - hp.safety_threshold
         lam = state.duals["lagrange_multiplier"] + hp.lagrange_lr * (surr + constraint)
@@ -110,7 +111,7 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
         return {"lagrange_multiplier": lam}, metrics
 
     hooks = ppo.Hooks(
-        init_params=lambda key: {"safety_value": common.value_init(key, obs_size, cfg.hidden)},
+        init_params=lambda key: {"safety_value": common.head_init(key, obs_size, cfg)},
         init_duals=lambda: {"lagrange_multiplier": cfg.lagrange_init},
         prepare=prepare,
         loss=loss,

@@ -32,6 +32,15 @@ Metrics per chunk: ``eval/return``, ``eval/cost``, ``eval/safety_cost``,
 episodes that ended in the chunk), ``env_steps`` (names of ``lyajax.train.metrics``) and, for
 envs that report ``info["diverged"]`` (the MJX tasks), ``train/diverged`` (diverged env steps
 in the chunk, summed over envs) and ``eval/diverged``.
+
+Env/agent checks at build time (:func:`check_agent_env`, from abstract traces): a float
+action for a ``Discrete(n)`` action space (a Gaussian policy on ``pong``), an integer action
+for a continuous env, a categorical policy whose logits do not number the env's ``n``
+actions, and an agent with a Lagrange multiplier (LPPO, SPPO, CPO, LCPO) on an env that
+declares ``has_safety_cost = False`` (``pong``: its safety cost is identically 0) raise a
+``ValueError`` naming the fix. Evaluation horizon: ``eval_max_steps``, else the env's
+optional ``eval_horizon`` (``pong``: 27 000 agent steps, the ALE's 108 000-frame episode
+cap; its ``max_steps`` of 10^6 would be a 10^6-step evaluation scan), else ``max_steps``.
 """
 
 from __future__ import annotations
@@ -231,13 +240,62 @@ def _chunk(spec: LoopSpec, carry: OnPolicyCarry, _=None):
     metrics["train/episode_return"] = ended[0] / jnp.maximum(ended[2], 1.0)
     metrics["train/episode_safety_cost"] = ended[1] / jnp.maximum(ended[2], 1.0)
     metrics["train/episodes"] = ended[2]
-    eval_steps = cfg.eval_max_steps or int(spec.env.max_steps)
+    eval_steps = cfg.eval_max_steps or eval_horizon(spec.env)
     key, evals = loop_parts.evaluate_agent(
         spec, carry.key, carry.agent_state, cfg.eval_episodes, eval_steps, carry.eval_start
     )
     metrics.update(evals)
     metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(cfg.steps_per_iteration)
     return carry._replace(key=key), metrics
+
+
+def eval_horizon(env: Any) -> int:
+    """Default evaluation length: ``min(env.max_steps, env.eval_horizon)`` (module docstring)."""
+    return int(min(env.max_steps, getattr(env, "eval_horizon", env.max_steps)))
+
+
+def check_agent_env(env: Any, agent: Agent, init) -> None:
+    """Raise ``ValueError`` where the agent cannot drive ``env`` (module docstring).
+
+    ``init(key) -> OnPolicyCarry``; only shapes are traced (``jax.eval_shape``).
+    """
+    name = getattr(env, "name", type(env).__name__)
+
+    def probe(key):
+        carry = init(key)
+        obs = jax.tree.map(lambda x: x[0], carry.env_state.obs)
+        action, extras = agent.act(key, carry.agent_state, obs, False)
+        return action, extras, carry.agent_state
+
+    action, extras, state = jax.eval_shape(probe, jax.random.key(0))
+    space = getattr(env, "action_space", None)
+    n = getattr(space, "n", None)
+    integer = jnp.issubdtype(action.dtype, jnp.integer)
+    if n is not None and not integer:
+        raise ValueError(
+            f"{name} has discrete actions (Discrete({n}): an int32 index) but the agent's "
+            f"policy gives {action.dtype} actions of shape {action.shape} (a continuous "
+            "policy); use the categorical policy: --set action_dist=categorical (pixel "
+            "observations: also --set network=nature_cnn --set normalize_obs=false)"
+        )
+    if n is None and integer:
+        raise ValueError(
+            f"{name} has continuous actions (action_size {env.action_size}) but the agent's "
+            f"policy gives integer actions (a categorical policy); use action_dist=gaussian"
+        )
+    logits = extras.get("logits") if isinstance(extras, dict) else None
+    if n is not None and logits is not None and logits.shape[-1] != n:
+        raise ValueError(
+            f"{name}: the policy has {logits.shape[-1]} logits but the env has {n} actions "
+            f"(indices 0..{n - 1}); build the agent with action_size = {n}"
+        )
+    duals = getattr(state, "duals", None)
+    if getattr(env, "has_safety_cost", True) is False and "lagrange_multiplier" in (duals or {}):
+        raise ValueError(
+            f"{name} has no safety cost (it is identically 0), so the agent's Lyapunov / "
+            "Lagrangian constraint has nothing to act on; train a safe variant of the env "
+            "(e.g. pong-safe) or a reward-only algorithm (ppo)"
+        )
 
 
 def make_train(
@@ -254,13 +312,15 @@ def make_train(
 
     Returns:
         a ``Trainer``. Bad settings that only show at trace time (e.g. a minibatch count
-        that does not divide T*N) raise ``ValueError`` here, from an abstract trace
+        that does not divide T*N, or an agent that cannot drive the env:
+        :func:`check_agent_env`) raise ``ValueError`` here, from an abstract trace
         (``jax.eval_shape``, nothing is compiled).
     """
     if not isinstance(config, OnPolicyConfig):
         raise ValueError(f"config must be an OnPolicyConfig, got {type(config).__name__}")
     spec = LoopSpec(env, env_params, agent, config, hparams)
     init = functools.partial(_init, spec)
+    check_agent_env(spec.env, agent, init)
     jax.eval_shape(lambda k: _iteration(spec, init(k)), jax.random.key(0))
     steps_per_eval = config.steps_per_iteration * config.iterations_per_eval
     return loop_parts.make_trainer(
