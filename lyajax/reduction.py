@@ -19,8 +19,10 @@ approximation of the proximal operator of the sum, not that operator itself. Gro
 the prox sets to zero are exactly 0.0, so the compression ratio (zero weights / weights,
 chapter 7's definition, biases not counted) is measured by counting, not by a threshold.
 
-DDPG takes it as a config option, ``lyajax train --algo ddpg --set group_lasso=l1,l2``
-(:mod:`lyajax.agents.ddpg`; LDDPG and LAC not yet). :func:`with_group_lasso` wraps any
+DDPG, LDDPG and LAC take it as a config option, ``lyajax train --algo ddpg --set
+group_lasso=l1,l2`` (likewise ``--algo lddpg`` / ``--algo lac``): their updates call
+:func:`actor_group_lasso` on the actor right after its Adam step and before the Polyak
+target update; at (0, 0) it adds nothing to the program. :func:`with_group_lasso` wraps any
 agent whose state has ``actor`` (a list of layer dicts) and ``hparams.lr_actor``; the
 penalties are carried in the state, so one compiled program can ``vmap`` over several
 (lambda1, lambda2), including the unregularised (0, 0).
@@ -100,6 +102,42 @@ def zero_share(params: Sequence[dict], layers: Sequence[int] | None = None) -> j
     return jnp.float32(0.0) if total == 0 else zeros / total
 
 
+def compression_metrics(params: Sequence[dict], layers: Sequence[int]) -> dict[str, jax.Array]:
+    """``train/actor_compression`` (pooled :func:`zero_share` over ``layers``) and, per layer
+    i of ``layers``, ``train/actor_compression_layer<i>`` (its :func:`compression`)."""
+    out = {COMPRESSION: zero_share(params, layers)}
+    for i, ratio in zip(layers, compression(params, layers), strict=True):
+        out[f"{COMPRESSION}_layer{i}"] = ratio
+    return out
+
+
+def actor_group_lasso(
+    actor: Sequence[dict],
+    lambdas: Sequence[float],
+    step,
+    metrics: dict,
+    layers: Sequence[int] | None = None,
+) -> tuple[Sequence[dict], dict]:
+    """The ``Config.group_lasso`` step of DDPG, LDDPG and LAC, after the actor's Adam step.
+
+    Args:
+        actor: the actor's layers after its gradient step.
+        lambdas: the config's static ``(lambda1, lambda2)``; ``(0, 0)`` returns ``actor``
+            and ``metrics`` as they are (nothing enters the compiled program).
+        step: the actor's step size of this update (its lr times ``lr_scale``).
+        metrics: the update's metrics, extended by :func:`compression_metrics`.
+        layers: regularised layers (default: :func:`middle_layers`).
+
+    Returns:
+        ``(actor after the proximal step, metrics)``.
+    """
+    if not any(lambdas):
+        return actor, metrics
+    idx = middle_layers(len(actor)) if layers is None else tuple(layers)
+    actor = prox_group_lasso(actor, lambdas[0], lambdas[1], step, idx)
+    return actor, dict(metrics) | compression_metrics(actor, idx)
+
+
 def check_group_lasso(owner: str, value: Sequence[float]) -> None:
     """A config's ``group_lasso``: two finite numbers >= 0 (``ValueError`` naming it)."""
     ok = len(value) == 2 and all(math.isfinite(v) and v >= 0 for v in value)
@@ -153,7 +191,7 @@ def with_group_lasso(
         step = inner.hparams.lr_actor * lr_scale
         idx = middle_layers(len(inner.actor)) if layers is None else tuple(layers)
         actor = prox_group_lasso(inner.actor, st.lambdas[0], st.lambdas[1], step, idx)
-        metrics = dict(metrics) | {COMPRESSION: zero_share(actor, idx)}
+        metrics = dict(metrics) | compression_metrics(actor, idx)
         return GroupLassoState(inner._replace(actor=actor), st.lambdas), metrics
 
     return Agent(init=init, act=act, update=update)

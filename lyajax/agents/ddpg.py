@@ -189,10 +189,9 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         grads, aux = jax.grad(lambda p: losses(cfg, p, st, batch), has_aux=True)(params_of(st))
         hp = st.hparams
         new = C.adam_steps(tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic)
-        if any(cfg.group_lasso):  # chapter 7: exact zeros by a proximal step, same step size
-            step = hp.lr_actor * lr_scale
-            new["actor"] = reduction.prox_group_lasso(new["actor"], *cfg.group_lasso, step)
-            aux = aux | {reduction.COMPRESSION: reduction.zero_share(new["actor"])}
+        new["actor"], aux = reduction.actor_group_lasso(  # chapter 7: exact zeros
+            new["actor"], cfg.group_lasso, hp.lr_actor * lr_scale, aux
+        )
         targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
         return st._replace(**new, **targets), aux
 

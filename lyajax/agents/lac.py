@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
+from lyajax import optim, reduction
 from lyajax.agents import common as C
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
@@ -78,6 +78,9 @@ class Config(C.MultiplierSACConfig):
         lagrange_init: lambda0 (code: 1).
         lagrange_min: lower clip of lambda (thesis §5-6-1: 0).
         lagrange_max: upper clip of lambda (thesis §5-6-1: 1).
+        group_lasso: (lambda1, lambda2) of thesis chapter 7's group lasso on the actor's
+            middle layers, a proximal step after each actor step (as DDPG's,
+            :mod:`lyajax.reduction`); (0, 0) = off.
     """
 
     lyapunov: str = "value"
@@ -90,9 +93,11 @@ class Config(C.MultiplierSACConfig):
     decay_lagrange_lr: bool = False
     alpha3: float = traced(1.0)
     lagrange_max: float = 1.0
+    group_lasso: tuple[float, ...] = (0.0, 0.0)
 
     def _validate(self, o: str) -> None:
         super()._validate(o)
+        reduction.check_group_lasso(o, self.group_lasso)
         check_choice(o, "lyapunov", self.lyapunov, LY.LYAPUNOV_KINDS)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "horizon", self.horizon)
@@ -223,18 +228,34 @@ def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
     return l_loss + pi_loss + lag_loss + t_loss, aux
 
 
-def apply_grads(tx, st: LACState, grads: LACParams, lr_scale, decay_lagrange_lr: bool):
+def apply_grads(
+    tx,
+    st: LACState,
+    grads: LACParams,
+    lr_scale,
+    decay_lagrange_lr: bool,
+    group_lasso: tuple[float, ...] = (0.0, 0.0),
+) -> tuple[LACState, dict]:
     """One Adam step of every part (lambda's lr decayed only if ``decay_lagrange_lr``),
-    the projection of log lambda, then Polyak targets of actor and L_c (Algorithm 2)."""
+    the group-lasso proximal step of the actor (nothing at ``(0, 0)``), the projection of
+    log lambda, then Polyak targets of actor and L_c (Algorithm 2).
+
+    Returns:
+        ``(state, metrics)``: the compression metrics of :mod:`lyajax.reduction` when the
+        group lasso is on, else ``{}``.
+    """
     hp = st.hparams
     new = C.adam_steps(
         tx, st, grads, lr_scale, actor=hp.lr_actor, lyapunov=hp.lr_lyapunov, log_alpha=hp.lr_alpha
+    )
+    new["actor"], extra = reduction.actor_group_lasso(
+        new["actor"], group_lasso, hp.lr_actor * lr_scale, {}
     )
     log_lag, opt_m = C.lagrange_step(
         tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
     )
     targets = C.polyak_targets(st, hp.tau, actor=new["actor"], lyapunov=new["lyapunov"])
-    return st._replace(**new, **targets, log_lagrange=log_lag, opt_lagrange=opt_m)
+    return st._replace(**new, **targets, log_lagrange=log_lag, opt_lagrange=opt_m), extra
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
@@ -248,6 +269,7 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
     def update(key, st: LACState, batch: OffPolicyBatch, lr_scale=1.0):
         loss_fn = lambda p: losses(cfg, p, st, key, batch)
         grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
-        return apply_grads(tx, st, grads, lr_scale, cfg.decay_lagrange_lr), aux
+        st, extra = apply_grads(tx, st, grads, lr_scale, cfg.decay_lagrange_lr, cfg.group_lasso)
+        return st, aux | extra
 
     return Agent(init=init, act=C.make_act(cfg.activation), update=update)

@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
+from lyajax import optim, reduction
 from lyajax.agents import common as C
 from lyajax.agents import ddpg as DD
 from lyajax.hparams import Traced, hparams_type, owner, traced
@@ -73,6 +73,9 @@ class Config(Traced):
         alpha3: decrease rate in Delta (code: 0.001).
         lagrange_init: lambda0 (1).
         lagrange_max: upper clip of lambda (code: none = ``inf``).
+        group_lasso: (lambda1, lambda2) of thesis chapter 7's group lasso on the actor's
+            middle layers, a proximal step after each actor step (as DDPG's,
+            :mod:`lyajax.reduction`); (0, 0) = off.
     """
 
     objective: str = "reward"
@@ -92,10 +95,12 @@ class Config(Traced):
     alpha3: float = traced(0.001)
     lagrange_init: float = traced(1.0)
     lagrange_max: float = traced(math.inf)
+    group_lasso: tuple[float, ...] = (0.0, 0.0)
 
     def __post_init__(self):
         o = owner(self)
         DD.validate_ddpg(self, o)
+        reduction.check_group_lasso(o, self.group_lasso)
         check_choice(o, "head", self.head, C.LYAPUNOV_HEADS)
         check_positive_int(o, "lyapunov_features", self.lyapunov_features)
         check_widths(o, "lyapunov_hidden", self.lyapunov_hidden)
@@ -207,6 +212,9 @@ def make(obs_size: int, action_size: int, config: Config) -> Agent:
         hp = st.hparams
         new = C.adam_steps(
             tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic, lyapunov=hp.lr_lyapunov
+        )
+        new["actor"], aux = reduction.actor_group_lasso(  # chapter 7, as DDPG
+            new["actor"], cfg.group_lasso, hp.lr_actor * lr_scale, aux
         )
         ascent = st.lagrange + hp.lr_lagrange * aux[M.LYAPUNOV_DELTA]
         lagrange = jnp.where(
