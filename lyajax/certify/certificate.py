@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -27,16 +27,39 @@ def default_slice(obs_size: int) -> tuple[int, int]:
     return (2, 3) if obs_size >= 4 else (0, 1)
 
 
-def _search_program(env, params, act, spec, starts_n, steps, step_size, n_keys, n_verify, dims, n):
+class Subject(NamedTuple):
+    """What is certified: the env, its params, the policy's ``act`` and the Lyapunov spec."""
+
+    env: Any
+    params: Any
+    act: Any
+    spec: LyapunovSpec
+
+
+class SearchOptions(NamedTuple):
+    """Sizes of the adversarial search and of the 2-D residual map (:mod:`.search`)."""
+
+    starts: int  # start points per seed (half the worst visited states, half uniform)
+    steps: int  # gradient-ascent steps
+    step_size: float
+    noise_keys: int  # env-noise keys of the searched expectation
+    verify_keys: int  # fresh keys the found states are verified with
+    dims: tuple[int, int]  # the two obs dims of the map
+    grid: int  # points per side of the map
+
+
+def _search_program(subject: Subject, opts: SearchOptions):
     """Pure ``(agent_states [S], templates [S], boxes, centres, starts, keys) -> results``."""
+    env, params, act, spec = subject
 
     def one_seed(st, template, lo, hi, center, starts, k_search, k_verify):
-        keys, vkeys = jax.random.split(k_search, n_keys), jax.random.split(k_verify, n_verify)
+        keys = jax.random.split(k_search, opts.noise_keys)
+        vkeys = jax.random.split(k_verify, opts.verify_keys)
         fn = lambda s: search.expected_residual(env, params, act, spec, st, template, s, keys)[0]
-        best_s, best_v = search.ascend(fn, starts, lo, hi, steps, step_size)
+        best_s, best_v = search.ascend(fn, starts, lo, hi, opts.steps, opts.step_size)
         verify = lambda s: search.expected_residual(env, params, act, spec, st, template, s, vkeys)
         v_res, v_cost = jax.vmap(verify)(best_s)
-        xs, ys, grid = search.slice_grid(center, dims, lo, hi, n)
+        xs, ys, grid = search.slice_grid(center, opts.dims, lo, hi, opts.grid)
         g_res, _ = jax.vmap(jax.vmap(verify))(grid)
         return best_s, best_v, v_res, v_cost, xs, ys, g_res
 
@@ -79,18 +102,10 @@ def certify_policy(
     dims = _check_options(
         env, params, env_name, episodes, eta, adversarial, (starts, search_steps, grid), slice_dims
     )
-    horizon = int(env.max_steps)
+    subject = Subject(env, params, act, spec)
     base = jax.random.key(eval_seed)
     seed_keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(np.asarray(seeds, np.uint32))
-    ep_keys = jax.vmap(lambda k: jax.random.split(k, episodes))(seed_keys)
-
-    def rollouts(states, keys):
-        return samples.collect(env, params, act, spec, states, keys, horizon, deterministic)
-
-    t0 = time.perf_counter()
-    steps, res = jax.block_until_ready(jax.jit(rollouts)(agent_states, ep_keys))
-    t1 = time.perf_counter()
-    steps, res = jax.tree.map(np.asarray, steps), jax.tree.map(np.asarray, res)
+    steps, res, timing = _rollouts(subject, agent_states, seed_keys, episodes, deterministic)
     per_seed = _seed_rows(spec, agent_states, seeds, steps, res, eta)
     arrays = {
         "lyapunov": res["lyapunov"],
@@ -99,28 +114,11 @@ def certify_policy(
         "residual": res["residual"],
         "signal": steps.signal,
     }
-    timing = {"rollout_s": t1 - t0, "transitions": int(steps.alive.sum())}
     if adversarial:
-        t2 = time.perf_counter()
-        found = _adversarial(
-            env,
-            params,
-            act,
-            spec,
-            agent_states,
-            steps,
-            res,
-            seed_keys,
-            starts,
-            search_steps,
-            step_size,
-            noise_keys,
-            verify_keys,
-            dims,
-            grid,
-            env_name,
-        )
-        timing["search_s"] = time.perf_counter() - t2
+        opts = SearchOptions(starts, search_steps, step_size, noise_keys, verify_keys, dims, grid)
+        t0 = time.perf_counter()
+        found = _adversarial(subject, opts, agent_states, steps, res, seed_keys)
+        timing["search_s"] = time.perf_counter() - t0
         arrays |= found.pop("arrays")
         for i, row in enumerate(per_seed):
             row["adversarial"] = _search_row(found, i, spec.mode, eta)
@@ -130,7 +128,7 @@ def certify_policy(
         "mode": spec.mode,
         "signal": spec.signal,
         "episodes": episodes,
-        "horizon": horizon,
+        "horizon": int(env.max_steps),
         "deterministic": deterministic,
         "eta": eta,
         "eval_seed": eval_seed,
@@ -138,6 +136,22 @@ def certify_policy(
         "seeds": per_seed,
     }
     return record, arrays
+
+
+def _rollouts(subject: Subject, agent_states, seed_keys, episodes: int, deterministic: bool):
+    """``(steps, residuals, timing)`` of ``episodes`` rollouts per seed, one compiled program."""
+    env, params, act, spec = subject
+    horizon = int(env.max_steps)
+    ep_keys = jax.vmap(lambda k: jax.random.split(k, episodes))(seed_keys)
+
+    def rollouts(states, keys):
+        return samples.collect(env, params, act, spec, states, keys, horizon, deterministic)
+
+    t0 = time.perf_counter()
+    steps, res = jax.block_until_ready(jax.jit(rollouts)(agent_states, ep_keys))
+    t1 = time.perf_counter()
+    steps, res = jax.tree.map(np.asarray, steps), jax.tree.map(np.asarray, res)
+    return steps, res, {"rollout_s": t1 - t0, "transitions": int(steps.alive.sum())}
 
 
 def _check_options(env, params, env_name, episodes, eta, adversarial, sizes, slice_dims):
@@ -180,51 +194,26 @@ def _seed_rows(spec, agent_states, seeds, steps, res, eta) -> list[dict]:
     return rows
 
 
-def _adversarial(
-    env,
-    params,
-    act,
-    spec,
-    agent_states,
-    steps,
-    res,
-    seed_keys,
-    starts,
-    search_steps,
-    step_size,
-    noise_keys,
-    verify_keys,
-    dims,
-    grid,
-    env_name,
-):
+def _adversarial(subject: Subject, opts: SearchOptions, agent_states, steps, res, seed_keys):
     """Boxes of visited states, start points (worst visited + uniform), search and map."""
+    env, params = subject.env, subject.params
     template = jax.vmap(lambda k: samples.EP.episode_start(env, params, k)[0])(seed_keys)
     alive = steps.alive
     obs = steps.obs
     lo = np.stack([o[a].min(0) for o, a in zip(obs, alive, strict=True)])
     hi = np.stack([o[a].max(0) for o, a in zip(obs, alive, strict=True)])
     center = np.stack([np.median(o[a], 0) for o, a in zip(obs, alive, strict=True)])
-    n_worst = starts // 2
-    rng = np.random.default_rng(0)
-    start = []
-    for i in range(obs.shape[0]):
-        r = np.where(alive[i], res["residual"][i], -np.inf).reshape(-1)
-        worst = obs[i].reshape(-1, obs.shape[-1])[np.argsort(r)[::-1][:n_worst]]
-        uniform = rng.uniform(lo[i], hi[i], (starts - len(worst), obs.shape[-1]))
-        start.append(np.concatenate([worst, uniform]).astype(np.float32))
+    start = _start_points(obs, alive, res["residual"], lo, hi, opts.starts)
     k_search = jax.vmap(lambda k: jax.random.fold_in(k, 1))(seed_keys)
     k_verify = jax.vmap(lambda k: jax.random.fold_in(k, 2))(seed_keys)
-    program = _search_program(
-        env, params, act, spec, starts, search_steps, step_size, noise_keys, verify_keys, dims, grid
-    )
+    program = _search_program(subject, opts)
     out = jax.jit(program)(
         agent_states,
         template,
         jnp.asarray(lo),
         jnp.asarray(hi),
         jnp.asarray(center),
-        jnp.asarray(np.stack(start)),
+        jnp.asarray(start),
         k_search,
         k_verify,
     )
@@ -245,6 +234,20 @@ def _adversarial(
             "slice_center": center,
         },
     }
+
+
+def _start_points(obs, alive, residual, lo, hi, starts: int) -> np.ndarray:
+    """``[S, starts, obs]``: per seed the ``starts // 2`` visited states of the largest
+    residual, the rest uniform in the seed's box ``[lo, hi]``."""
+    n_worst = starts // 2
+    rng = np.random.default_rng(0)
+    start = []
+    for i in range(obs.shape[0]):
+        r = np.where(alive[i], residual[i], -np.inf).reshape(-1)
+        worst = obs[i].reshape(-1, obs.shape[-1])[np.argsort(r)[::-1][:n_worst]]
+        uniform = rng.uniform(lo[i], hi[i], (starts - len(worst), obs.shape[-1]))
+        start.append(np.concatenate([worst, uniform]).astype(np.float32))
+    return np.stack(start)
 
 
 def _search_row(found: dict, i: int, mode: str, eta: float) -> dict:
