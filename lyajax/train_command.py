@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from lyajax import loggers, runs
+from lyajax import cli_options, loggers, runs
 from lyajax.cli import Built, build, build_sweep, config_record
 from lyajax.driver import COMPILE_CACHE_ENV, enable_compile_cache, train_run
 from lyajax.fingerprint import check_fingerprint
@@ -262,19 +262,17 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--seeds", help="seeds, e.g. 0-9 or 0,3,5 (default 0)")
     t.add_argument("--steps", type=int, help="env steps per seed (default: the thesis budget)")
     t.add_argument("--out", help="run directory to create")
-    t.add_argument(
+    cli_options.add_repeated(
+        t,
         "--set",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="config override, repeatable (e.g. --set alpha3=0.2, env.max_steps=100)",
+        "FIELD=VALUE",
+        "config override, repeatable (e.g. --set alpha3=0.2, env.max_steps=100)",
     )
-    t.add_argument(
+    cli_options.add_repeated(
+        t,
         "--sweep",
-        action="append",
-        default=[],
-        metavar="FIELD=V1,V2,..",
-        help="train the grid of these values (repeatable; every combination x every seed). "
+        "FIELD=V1,V2,..",
+        "train the grid of these values (repeatable; every combination x every seed). "
         "Agent hparams (e.g. alpha3, lr_actor) and env parameters (env.<field>) are one "
         "vmapped program; other fields (widths, lyapunov kind, loop settings) one program "
         "per value in RUN_DIR/group-<k>/. metrics.csv gets a 'sweep' column (grid index; "

@@ -15,7 +15,7 @@ import io
 from pathlib import Path
 from typing import Any
 
-from lyajax import runs
+from lyajax import cli_options, runs
 
 CSV_COLUMNS = (
     "seed",
@@ -88,10 +88,8 @@ def cmd_certify(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
         raise ValueError(f"{run_dir}: no such run directory")
-    out_dir = run_dir / "certify"
     name = args.name
-    if (out_dir / f"{name}.json").exists() and not args.force:
-        raise ValueError(f"{out_dir / name}.json exists; choose another --name or use --force")
+    out_dir = cli_options.output_dir(args, "certify", name)
     dims = None
     if args.slice:
         try:
@@ -126,16 +124,14 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add ``lyajax certify`` to the sub-command parsers of ``lyajax``."""
-    c = sub.add_parser(
+    c = cli_options.run_reader(
+        sub,
         "certify",
-        help="check the Lyapunov decrease condition of a trained run (sampled certificate)",
-        description=__doc__.splitlines()[0],
+        "check the Lyapunov decrease condition of a trained run (sampled certificate)",
+        __doc__,
+        verb="certify",
+        episodes=1000,
     )
-    c.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by lyajax train")
-    c.add_argument("--episodes", type=int, default=1000, help="episodes per seed (default 1000)")
-    c.add_argument("--seeds", help="certify only these of the run's seeds (e.g. 0-4)")
-    c.add_argument("--checkpoint", action="store_true", help="use checkpoint.npz, not params.npz")
-    c.add_argument("--stochastic", action="store_true", help="sample actions (default: mean)")
     c.add_argument(
         "--eta",
         type=float,
@@ -148,7 +144,5 @@ def register(sub: Any) -> None:
     c.add_argument(
         "--slice", help="two obs dims of the residual map (default 2,3: theta, theta_dot)"
     )
-    c.add_argument("--eval-seed", type=int, default=0, help="seed of the episode keys")
-    c.add_argument("--name", default="certificate", help="output name under RUN_DIR/certify/")
-    c.add_argument("--force", action="store_true", help="overwrite certify/<name>.* if present")
+    cli_options.add_output(c, "certify", "certificate", "default certificate")
     c.set_defaults(fn=cmd_certify)

@@ -24,7 +24,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from lyajax import runs
+from lyajax import cli_options, runs
 from lyajax.evaluation import protocols as P
 from lyajax.evaluation import summary
 from lyajax.evaluation.episodes import evaluate_grid
@@ -129,9 +129,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir)
     seeds = runs.parse_seeds(args.seeds) if args.seeds else None
     name = args.name or default_name(args)
-    out_dir = run_dir / "eval"
-    if (out_dir / f"{name}.json").exists() and not args.force:
-        raise ValueError(f"{out_dir / name}.json exists; choose another --name or use --force")
+    out_dir = cli_options.output_dir(args, "eval", name)
     if args.render:
         from lyajax.evaluation.render import check_path
 
@@ -184,27 +182,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def add_parser(sub: Any) -> None:
     """Register ``lyajax eval`` on the sub-command parsers of ``lyajax``."""
-    e = sub.add_parser(
-        "eval",
-        help="evaluate a trained run, optionally under perturbations",
-        description=__doc__.splitlines()[0],
-    )
-    e.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by lyajax train")
-    e.add_argument("--episodes", type=int, default=50, help="episodes per seed (default 50)")
-    e.add_argument("--seeds", help="evaluate only these of the run's seeds (e.g. 0-4)")
-    e.add_argument(
-        "--checkpoint",
-        action="store_true",
-        help="use the latest checkpoint.npz instead of the final params.npz",
-    )
-    e.add_argument("--stochastic", action="store_true", help="sample actions (default: mean)")
+    what = "evaluate a trained run, optionally under perturbations"
+    e = cli_options.run_reader(sub, "eval", what, __doc__, verb="evaluate", episodes=50)
     e.add_argument("--env", help="evaluate on another env with the same obs/action sizes")
-    e.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="env parameter override, repeatable (e.g. --set length=1.0)",
+    cli_options.add_repeated(
+        e, "--set", "FIELD=VALUE", "env parameter override, repeatable (e.g. --set length=1.0)"
     )
     e.add_argument(
         "--impulse",
@@ -231,12 +213,11 @@ def add_parser(sub: Any) -> None:
         help="A sin(2 pi t / P + phase), phase ~ U(0, pi) per episode",
     )
     e.add_argument("--period", metavar="P1,P2,...", help="sinusoid periods in env steps")
-    e.add_argument(
+    cli_options.add_repeated(
+        e,
         "--sweep-param",
-        action="append",
-        default=[],
-        metavar="FIELD=v1,v2,...",
-        help="evaluate at each value of an env parameter; repeatable (product)",
+        "FIELD=v1,v2,...",
+        "evaluate at each value of an env parameter; repeatable (product)",
     )
     e.add_argument(
         "--recovery",
@@ -249,7 +230,5 @@ def add_parser(sub: Any) -> None:
         metavar="FILE",
         help="draw seed 1's first episode under the first condition into FILE (.gif or .mp4)",
     )
-    e.add_argument("--eval-seed", type=int, default=0, help="seed of the episode keys")
-    e.add_argument("--name", help="output name under RUN_DIR/eval/ (default: from the options)")
-    e.add_argument("--force", action="store_true", help="overwrite eval/<name>.* if present")
+    cli_options.add_output(e, "eval", None, "default: from the options")
     e.set_defaults(fn=cmd_eval)
