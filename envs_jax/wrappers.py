@@ -1,4 +1,5 @@
-"""Environment wrappers: TimeLimit, ActionRepeat, impulse and periodic disturbances.
+"""Environment wrappers: TimeLimit, ActionRepeat, impulse and periodic disturbances, and a
+hook that replaces the safety cost by a parameterised function of the observation.
 
 A wrapper is itself an env (same protocol) and forwards unknown attributes to the
 wrapped env, so ``env.unwrapped`` style access works through ``.env``.
@@ -6,7 +7,7 @@ wrapped env, so ``env.unwrapped`` style access works through ``.env``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -127,3 +128,53 @@ class PeriodicDisturbance(Wrapper):
         axis = jnp.ones_like(jnp.asarray(params.disturbance, jnp.float32))
         d = self.magnitude * jnp.sin(2.0 * jnp.pi * t / self.period + self.phase) * axis
         return self.env.step(key, state, action, params._replace(disturbance=d))
+
+
+class CostHookParams(NamedTuple):
+    """Params of :class:`SafetyCostHook`: the wrapped env's and the hook's own.
+
+    Attributes:
+        env: the wrapped env's params.
+        cost: the hook's parameters, any pytree of arrays (e.g. a trained model's weights).
+    """
+
+    env: Any
+    cost: Any
+
+
+class SafetyCostHook(Wrapper):
+    """Replaces ``safety_cost`` by ``cost_fn(params.cost, obs)`` of the state after each step.
+
+    The hook's parameters live in the env params (:class:`CostHookParams`), not in the
+    wrapper object: they are inputs of the compiled program like every other env param,
+    so a training run can take them as a ``jit`` argument, ``vmap`` over one set per seed,
+    or swap them without a recompile. The wrapped env's own safety cost is kept as
+    ``info["true_safety_cost"]`` (0.0 at reset), so a run trained on the hooked cost can be
+    scored on the original one; reward, task cost, termination and the other ``info`` keys
+    (e.g. ``violation``) are the wrapped env's. Wrap outside wrappers that read fields of
+    the params (the disturbance wrappers).
+
+    Args:
+        env: the env to wrap.
+        cost_fn: ``cost_fn(cost_params, obs [obs_size]) -> []`` float32, >= 0.
+        cost_params: the default ``params.cost`` of :meth:`default_params` (or ``None``).
+    """
+
+    def __init__(self, env: Any, cost_fn, cost_params: Any = None):
+        super().__init__(env)
+        self.cost_fn = cost_fn
+        self.cost_params = cost_params
+
+    def default_params(self) -> CostHookParams:
+        return CostHookParams(self.env.default_params(), self.cost_params)
+
+    def reset(self, key, params: CostHookParams) -> EnvState:
+        state = self.env.reset(key, params.env)
+        info = dict(state.info) | {"true_safety_cost": jnp.asarray(state.safety_cost, jnp.float32)}
+        return state._replace(info=info)
+
+    def step(self, key, state, action, params: CostHookParams) -> EnvState:
+        nxt = self.env.step(key, state, action, params.env)
+        cost = jnp.asarray(self.cost_fn(params.cost, nxt.obs), nxt.safety_cost.dtype)
+        info = dict(nxt.info) | {"true_safety_cost": nxt.safety_cost}
+        return nxt._replace(safety_cost=cost, info=info)

@@ -27,6 +27,15 @@ As a safety cost: :func:`learned_cost` turns the W2 distance to the unsafe class
 representation into a non-negative cost, and :class:`LearnedSafetyCost` puts it into any
 env's ``safety_cost`` (the hand-written one kept in ``info`` for scoring).
 
+As a traced cost hook (the LSAC experiment ``experiments/crm_cost.py``): :class:`CostModel`
+holds the CRM, the input normalisation and the representations of the safe and the unsafe
+class, all arrays; :func:`nearest_class_cost` is ``clip((W2(q, safe) - W2(q, unsafe)) /
+W2(safe, unsafe), 0, 1)``, 0 wherever the representation is nearer the safe class, rising
+to 1 at the unsafe class's. With :class:`envs_jax.wrappers.SafetyCostHook` the model rides
+in the env params, so it is an input of the compiled training program (one per seed under
+``vmap``) rather than a constant folded into it. :func:`fit_cost_model` trains it from
+labelled observations with the classes balanced.
+
 Parameters are plain pytrees (no flax); :func:`train` is a ``lax.scan`` of Adam steps with
 no ``jit`` inside (jit at the call site).
 """
@@ -217,3 +226,106 @@ class LearnedSafetyCost:
 
     def step(self, key, state, action, params):
         return self._relabel(self.env.step(key, state, action, params))
+
+
+# ----------------------------------------------------------------------------- traced hook
+
+_TINY = 1e-8
+
+
+class CostModel(NamedTuple):
+    """What :func:`nearest_class_cost` needs; arrays only, so it can be a traced env param.
+
+    Attributes:
+        crm: the trained CRM.
+        obs_mean: ``[x]`` input shift (the training data's mean).
+        obs_scale: ``[x]`` input scale (the training data's std, floored).
+        safe_mean, safe_std: ``[latent]`` representation of the safe class.
+        unsafe_mean, unsafe_std: ``[latent]`` representation of the unsafe class.
+    """
+
+    crm: CRMParams
+    obs_mean: jax.Array
+    obs_scale: jax.Array
+    safe_mean: jax.Array
+    safe_std: jax.Array
+    unsafe_mean: jax.Array
+    unsafe_std: jax.Array
+
+
+def nearest_class_cost(model: CostModel, obs: jax.Array) -> jax.Array:
+    """``[]`` ``clip((W2(q, safe) - W2(q, unsafe)) / W2(safe, unsafe), 0, 1)``, q = q(z | obs).
+
+    Zero on the safe side of the nearest-representation boundary (so the edge set D_c and
+    the constraint see only states the CRM places with the unsafe class), 1 at and beyond
+    the unsafe representation, linear in between; the division by the distance between
+    the two classes makes it independent of the latent scale (docs/crm.md says why).
+    """
+    mean, std = encode(model.crm, (obs - model.obs_mean) / model.obs_scale)
+    d_unsafe = wasserstein2(mean, std, model.unsafe_mean, model.unsafe_std)
+    d_safe = wasserstein2(mean, std, model.safe_mean, model.safe_std)
+    gap = wasserstein2(model.safe_mean, model.safe_std, model.unsafe_mean, model.unsafe_std)
+    return jnp.clip((d_safe - d_unsafe) / jnp.maximum(gap, _TINY), 0.0, 1.0)
+
+
+def weighted_representation(
+    params: CRMParams, x: jax.Array, weights: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """:func:`class_representation` of the rows of ``x [N, x]`` with ``weights [N]`` >= 0
+    (a class given as a mask over one array, so shapes stay static)."""
+    w = weights / jnp.maximum(jnp.sum(weights), _TINY)
+    means, stds = jax.vmap(lambda xi: encode(params, xi))(x)
+    m = jnp.sum(w[:, None] * means, 0)
+    var = jnp.sum(w[:, None] * (stds**2 + means**2), 0) - m**2
+    return m, jnp.sqrt(jnp.maximum(var, 0.0))
+
+
+def fit_cost_model(
+    key: jax.Array,
+    x: jax.Array,
+    unsafe: jax.Array,
+    valid: jax.Array,
+    *,
+    c_unsafe: float = 3.0,
+    latent_size: int = 2,
+    hidden=(64, 64),
+    steps: int = 2000,
+    batch_size: int = 128,
+    lr: float = 1e-3,
+    resample: int = 8192,
+) -> tuple[CostModel, jax.Array]:
+    """Train a CRM on labelled observations and build its :class:`CostModel`; pure.
+
+    Args:
+        key: PRNG key.
+        x: ``[N, x]`` observations (e.g. a replay buffer's ``next_obs``).
+        unsafe: ``[N]`` bool labels (e.g. the hand-written safety cost > 0); condition
+            c = ``c_unsafe`` for them, 0 for the others (prior ``N(c, I)``).
+        valid: ``[N]`` bool, the rows to use (a buffer's filled part).
+        c_unsafe: the unsafe class's prior mean (per latent dimension).
+        latent_size, hidden: CRM sizes.
+        steps, batch_size, lr: :func:`train` settings.
+        resample: size of the class-balanced training set drawn from the valid rows
+            (each class half the weight, so a rare unsafe class is not drowned).
+
+    Returns:
+        ``(model, CRM loss per step [steps])``.
+    """
+    x = jnp.asarray(x, jnp.float32)
+    valid = jnp.asarray(valid, jnp.float32)
+    bad = jnp.asarray(unsafe, jnp.float32) * valid
+    good = valid - bad
+    w = valid / jnp.maximum(jnp.sum(valid), 1.0)
+    mean = jnp.sum(w[:, None] * x, 0)
+    scale = jnp.sqrt(jnp.maximum(jnp.sum(w[:, None] * (x - mean) ** 2, 0), 1e-6))
+    xn = (x - mean) / scale
+    k_init, k_pick, k_train = jax.random.split(key, 3)
+    p = bad / jnp.maximum(jnp.sum(bad), 1.0) + good / jnp.maximum(jnp.sum(good), 1.0)
+    idx = jax.random.choice(k_pick, x.shape[0], (resample,), p=p / jnp.sum(p))
+    params = init(k_init, x.shape[1], latent_size, hidden)
+    params, losses = train(
+        k_train, params, xn[idx], c_unsafe * bad[idx], steps=steps, batch_size=batch_size, lr=lr
+    )
+    safe = weighted_representation(params, xn, good)
+    danger = weighted_representation(params, xn, bad)
+    return CostModel(params, mean, scale, *safe, *danger), losses
