@@ -139,11 +139,12 @@ def default_config(env_name: str) -> Config:
 # --- the ppo.Hooks of LPPO (module-level; ``make`` binds ``cfg``) ----------------------
 
 
-def lyapunov_values(params: dict, obs: jax.Array, cfg: Config) -> jax.Array:
-    """L(s) ``[...]`` of ``obs [..., obs]``: the separate net, or a head on the policy trunk."""
+def lyapunov_values(params: dict, obs: jax.Array, cfg: Config, feats=None) -> jax.Array:
+    """L(s) ``[...]`` of ``obs [..., obs]``: the separate net, or a head on the policy trunk
+    (``feats``: that trunk's features of ``obs`` if already computed)."""
     if cfg.lyapunov_net == "separate":
         return common.value_apply(params["lyapunov"], obs, cfg.activation)
-    h = common.features(params["policy"], obs, cfg)
+    h = common.features(params["policy"], obs, cfg) if feats is None else feats
     return (h @ params["lyapunov"]["w"] + params["lyapunov"]["b"])[..., 0]
 
 
@@ -190,7 +191,7 @@ def lyapunov_loss(params: dict, mb: dict, state, r: jax.Array, *, cfg: Config):
     """
     hp, duals = state.hparams, state.duals
     l_s, l_next = (
-        lyapunov_values(params, mb["obs"], cfg),
+        lyapunov_values(params, mb["obs"], cfg, mb.get("features")),
         lyapunov_values(params, mb["next_obs"], cfg),
     )
     l_loss = ppo_loss.value_loss(

@@ -159,13 +159,24 @@ def dist_init(key, obs_size: int, action_size: int, config) -> dict:
       (``trunk`` = convs + dense 512, ``policy`` = logits ``[512, n]``, gain 0.01).
     """
     if _cnn(config):
-        return nets_cnn.init(key, action_size, heads=("policy",))
+        return nets_cnn.init(key, action_size, heads=("policy",), in_shape=image_shape(obs_size))
     if config.action_dist == "gaussian":
         return policy_init(key, obs_size, action_size, config.hidden, config.init_log_std)
     k_trunk, k_logits = jax.random.split(key)
     trunk = nets.mlp_init(k_trunk, [obs_size, *config.hidden], init="orthogonal", gain=SQRT2)
     logits = nets.dense_init(k_logits, config.hidden[-1], action_size, "orthogonal", 0.01)
     return {"trunk": trunk, "logits": logits}
+
+
+def image_shape(obs_size: int, channels: int = 4) -> tuple[int, int, int]:
+    """``(side, side, channels)`` of a flat square frame stack (``pong``: 28224 -> 84x84x4)."""
+    side = math.isqrt(int(obs_size) // channels)
+    if side * side * channels != int(obs_size):
+        raise ValueError(
+            f"network = 'nature_cnn' needs a flat square stack of {channels} frames "
+            f"(obs_size = side^2 x {channels}, e.g. 28224 = 84 x 84 x 4), got obs_size {obs_size}"
+        )
+    return side, side, channels
 
 
 def features(params, obs: jax.Array, config) -> jax.Array:
@@ -175,14 +186,15 @@ def features(params, obs: jax.Array, config) -> jax.Array:
     return policy_features(params, obs, config.activation)
 
 
-def dist_apply(params, obs: jax.Array, config) -> dict:
+def dist_apply(params, obs: jax.Array, config, feats: jax.Array | None = None) -> dict:
     """Distribution parameters at ``obs``: ``{"mean", "log_std"}`` ``[..., act]`` (Gaussian)
-    or ``{"logits"}`` ``[..., n]`` (categorical)."""
+    or ``{"logits"}`` ``[..., n]`` (categorical). ``feats``: the trunk's features of ``obs``
+    if already computed (categorical only; one trunk pass shared by several heads)."""
     if config.action_dist == "gaussian":
         mean, log_std = policy_apply(params, obs, config.activation)
         return {"mean": mean, "log_std": log_std}
     head = params["policy"] if _cnn(config) else params["logits"]
-    h = features(params, obs, config)
+    h = features(params, obs, config) if feats is None else feats
     return {"logits": h @ head["w"] + head["b"]}
 
 
@@ -209,12 +221,21 @@ def head_init(key, obs_size: int, config) -> Any:
     return value_init(key, obs_size, config.hidden)
 
 
-def head_apply(params: dict, name: str, obs: jax.Array, config) -> jax.Array:
-    """The scalar head ``params[name]`` at ``obs [..., obs]`` -> ``[...]`` (:func:`head_init`)."""
+def head_apply(
+    params: dict, name: str, obs: jax.Array, config, feats: jax.Array | None = None
+) -> jax.Array:
+    """The scalar head ``params[name]`` at ``obs [..., obs]`` -> ``[...]`` (:func:`head_init`);
+    ``feats``: the shared trunk's features of ``obs`` if already computed (CNN only)."""
     if _cnn(config):
-        h = features(params["policy"], obs, config)
+        h = features(params["policy"], obs, config) if feats is None else feats
         return (h @ params[name]["w"] + params[name]["b"])[..., 0]
     return value_apply(params[name], obs, config.activation)
+
+
+def shared_features(params: dict, obs: jax.Array, config) -> jax.Array | None:
+    """The CNN trunk's features of ``obs`` (one pass for the policy and every head), or
+    ``None`` for the MLP networks (each has its own trunk)."""
+    return features(params["policy"], obs, config) if _cnn(config) else None
 
 
 def make_dist_act(config) -> Callable:

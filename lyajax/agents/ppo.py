@@ -169,7 +169,8 @@ class Hooks(NamedTuple):
     - ``prepare(state, rollout, batch) -> dict`` extra ``[T, N]`` batch fields, given the
       ``[T, N]`` base batch (normalised ``obs``/``next_obs``, ``adv``, ``ret``, ...).
     - ``loss(params, mb, state, r) -> (loss, metrics)`` extra minibatch loss; ``r`` is the
-      ``[B]`` ratio with gradient.
+      ``[B]`` ratio with gradient; with the Nature CNN ``mb["features"]`` holds the shared
+      trunk's features of ``mb["obs"]`` (with gradient).
     - ``post_update(state, batch, rollout) -> (duals, metrics)`` after SGD, with the
       updated ``state`` and the flat ``[T*N]`` batch.
     """
@@ -264,11 +265,16 @@ def minibatch_loss(params, mb: dict, state, config: Config, hooks: Hooks):
     Returns ``(loss, metrics)``.
     """
     hp = state.hparams
-    dist = common.dist_apply(params["policy"], mb["obs"], config)
+    # Nature CNN: one trunk pass at mb["obs"] for the policy and every head (the hooks get
+    # it as mb["features"]); MLP: None, each network has its own trunk
+    feats = common.shared_features(params, mb["obs"], config)
+    if feats is not None:
+        mb = dict(mb, features=feats)
+    dist = common.dist_apply(params["policy"], mb["obs"], config, feats)
     log_prob = common.dist_log_prob(dist, mb["action"], config)
     adv = ppo_loss.normalize(mb["adv"]) if config.normalize_advantages else mb["adv"]
     pg, diag = ppo_loss.policy_loss(log_prob, mb["log_prob"], adv, hp.clip_eps)
-    v = common.head_apply(params, "value", mb["obs"], config)
+    v = common.head_apply(params, "value", mb["obs"], config, feats)
     vf = ppo_loss.value_loss(v, mb["value"], mb["ret"], hp.clip_eps, config.clip_value_loss)
     entropy = jnp.mean(common.dist_entropy(dist, config))
     extra, extra_metrics = hooks.loss(params, mb, state, ppo_loss.ratio(log_prob, mb["log_prob"]))

@@ -78,7 +78,7 @@ def safety_surrogate(r, safety_adv, clip_eps, clip: bool):
 def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
     """SPPO agent; see the module docstring for every choice."""
     cfg = config or Config()
-    vc = lambda params, obs: common.head_apply(params, "safety_value", obs, cfg)
+    vc = lambda params, obs, f=None: common.head_apply(params, "safety_value", obs, cfg, f)
 
     def prepare(state, rollout, batch):
         tr, hp = rollout.transitions, state.hparams
@@ -90,7 +90,7 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
 
     def loss(params, mb, state, r):
         hp = state.hparams
-        v_c = vc(params, mb["obs"])
+        v_c = vc(params, mb["obs"], mb.get("features"))
         vc_loss = ppo_loss.value_loss(
             v_c, mb["safety_value_old"], mb["safety_ret"], hp.clip_eps, cfg.clip_value_loss
         )
