@@ -1,0 +1,168 @@
+"""The learning-curve experiments of the thesis, one :class:`~experiments.learning.Experiment`
+record each; every record has a thin entry module of its name
+(``python -m experiments.<name> [--quick]``, see :mod:`experiments.learning`).
+
+Settings not written here are the library defaults: the agent modules' loop configs are
+the thesis budgets (1e6 env steps on the MJX tasks, with the command line's parallel envs
+per seed there), 10 seeds (``--seeds 0-9``).
+"""
+
+from __future__ import annotations
+
+from experiments.learning import Experiment, cmdp_runs, mdp_runs
+
+LAC_METRICS = ("eval/cost", "eval/length")  # the MDP figures plot the cost, not a return
+SIX_CMDP_CLAIM = (  # the MJX CMDP figures (Ant-Safe, HalfCheetah-Safe) make one claim
+    "LSAC and LPPO converge to (almost) zero safety cost at a reasonable return, while "
+    "SAC and PPO stay unsafe and SSAC/SPPO overshoot or swing (thesis Figs. {figs}, 5-19)."
+)
+CPO_CLAIM = (
+    "LCPO keeps the safety cost low throughout training, while CPO's safety cost "
+    "swings with its threshold (thesis Figs. {figs})."
+)
+
+
+def lac_vs_sac(
+    name: str, env: str, alpha3_cost: float, steps: int | None, claim: str
+) -> Experiment:
+    """LAC (value and cost Lyapunov functions, Table 5-3's alpha3 of the cost one) vs SAC."""
+    runs = mdp_runs(env, alpha3_cost=alpha3_cost, steps=steps)
+    return Experiment(name=name, claim=claim, runs=runs, metrics=LAC_METRICS)
+
+
+def six_cmdp(name: str, env: str, claim: str) -> Experiment:
+    """LSAC, SSAC, SAC, LPPO, SPPO, PPO at Tables 5-1/5-2 settings (the library defaults)."""
+    return Experiment(name=name, claim=claim, runs=cmdp_runs(env))
+
+
+def lcpo_vs_cpo(name: str, env: str, figs: str) -> Experiment:
+    """LCPO at its defaults vs CPO swept over the safety thresholds d = 0, 10, 50.
+
+    The thesis tested "different threshold settings" for CPO without listing them; the
+    original code's CPO configs use d = 0 and 10 (docs/notes.md §1.8), and a looser 50 is
+    added so that the sweep spans strict to loose.
+    """
+    runs = {
+        "lcpo": ("lcpo", env, (), None),
+        "cpo": ("cpo", env, (), None, ("safety_threshold=0,10,50",)),
+    }
+    return Experiment(name=name, claim=CPO_CLAIM.format(figs=figs), runs=runs)
+
+
+# Thesis Fig. 5-9, CartPole cost task: alpha3 = 1.0 value / 0.8 cost, H_t = -1, 6e5 env steps.
+MDP_CARTPOLE = lac_vs_sac(
+    "mdp_cartpole",
+    "cartpole-cost",
+    0.8,
+    600_000,
+    "LAC with the value Lyapunov function reaches the state-of-the-art cost with less "
+    "variance than SAC; the cost Lyapunov function does worse (thesis Fig. 5-9).",
+)
+# Thesis Fig. 5-11, Quadrotor cost task: alpha3 = 0.1 value / 0.2 cost, H_t = -6. Known
+# limit: the helix cannot be tracked for the full 2000 steps with the thesis action bounds
+# (README "Environments").
+MDP_QUADROTOR = lac_vs_sac(
+    "mdp_quadrotor",
+    "quadrotor-cost",
+    0.2,
+    None,
+    "LAC reaches the state-of-the-art cost on the Quadrotor, with the value or the cost "
+    "Lyapunov function (thesis Fig. 5-11).",
+)
+# Thesis section 5-1-7, Car: alpha3 = 0.8 value / 0.5 cost, H_t = -1, 600-step episodes
+# (the thesis; the original code used 50, where the zero action collides only at step 57).
+MDP_CAR = lac_vs_sac(
+    "mdp_car",
+    "car",
+    0.5,
+    None,
+    "LAC learns to drive the car around the obstacle at a cost comparable to SAC "
+    "(thesis section 5-1-7).",
+)
+# Thesis Fig. 5-10: the MJX FetchReach with the fingers' contacts (``fetch-reach-fingers``,
+# the variant whose compile fits a GPU call; ``fetch-reach`` keeps every contact). Needs
+# the ``gymnasium-robotics`` package for the robot model.
+MDP_FETCH = lac_vs_sac(
+    "mdp_fetch",
+    "fetch-reach-fingers",
+    0.1,
+    None,
+    "On FetchReach LAC converges quicker than SAC with less variance, with either "
+    "Lyapunov function (thesis Fig. 5-10).",
+)
+
+# Thesis Figs. 5-12/5-13 (CartPole-Safe), 5-14/5-15 (Point-Circle), 5-22/5-23
+# (Quadrotor-Safe), 5-16/5-17 (Ant-Safe, MJX) and 5-18/5-19 (HalfCheetah-Safe, MJX).
+CMDP_CARTPOLE = six_cmdp(
+    "cmdp_cartpole",
+    "cartpole-safe",
+    "LSAC converges to (almost) zero safety cost at a higher return than SSAC; SSAC "
+    "fails to find a safe policy (thesis Figs. 5-12, 5-13).",
+)
+CMDP_POINT_CIRCLE = six_cmdp(
+    "cmdp_point_circle",
+    "point-circle",
+    "LSAC and LPPO converge to (almost) zero safety cost at a reasonable return; "
+    "SAC and PPO stay unsafe (thesis Figs. 5-14, 5-15).",
+)
+CMDP_QUADROTOR = six_cmdp(
+    "cmdp_quadrotor",
+    "quadrotor-safe",
+    "LSAC keeps the safety cost near zero while SSAC and SPPO swing (thesis Figs. 5-22, 5-23).",
+)
+CMDP_ANT = six_cmdp("cmdp_ant", "ant-safe", SIX_CMDP_CLAIM.format(figs="5-16/5-17"))
+CMDP_HALFCHEETAH = six_cmdp(
+    "cmdp_halfcheetah", "halfcheetah-safe", SIX_CMDP_CLAIM.format(figs="5-18/5-19")
+)
+
+# Thesis Figs. 5-24/5-25 (Ant-Safe, MJX) and 5-26/5-27 (HalfCheetah-Safe, MJX).
+CPO_ANT = lcpo_vs_cpo("cpo_ant", "ant-safe", "5-24/5-25")
+CPO_HALFCHEETAH = lcpo_vs_cpo("cpo_halfcheetah", "halfcheetah-safe", "5-26/5-27")
+
+# Thesis section 5-4, CartPole cost task: the value (alpha3 = 1.0), the cost (0.8) and the
+# sum of the next N = 5 costs (0.8) as Lyapunov function, 6e5 env steps.
+ABLATION_LYAPUNOV = Experiment(
+    name="ablation_lyapunov",
+    claim="The value function as Lyapunov function performs best in general but is hard to "
+    "fit; the cost converges fast but is short-sighted (thesis sections 5-4, 5-6-1).",
+    runs={
+        "value": ("lac", "cartpole-cost", (), 600_000),
+        "cost": ("lac", "cartpole-cost", ("lyapunov=cost", "alpha3=0.8"), 600_000),
+        "horizon-5": (
+            "lac",
+            "cartpole-cost",
+            ("lyapunov=horizon", "alpha3=0.8", "agent.horizon=5", "train.horizon=5"),
+            600_000,
+        ),
+    },
+    metrics=LAC_METRICS,
+)
+# Thesis section 5-5, CartPole cost task: alpha3 in {0.1, 0.3, 0.5, 0.8, 1.0} with the value
+# Lyapunov function, 6e5 env steps: one swept program (``lyajax train --sweep alpha3=...``),
+# every value x every seed vmapped.
+ABLATION_ALPHA3 = Experiment(
+    name="ablation_alpha3",
+    claim="alpha3 sets how fast the energy must decrease and strongly affects performance; "
+    "too small fails to stabilise, too large can be infeasible (thesis section 5-5).",
+    runs={"lac": ("lac", "cartpole-cost", (), 600_000, ("alpha3=0.1,0.3,0.5,0.8,1.0",))},
+    metrics=("eval/cost", "train/lagrange_multiplier"),
+)
+# Thesis Figs. 5-28/5-29: LSAC on CartPole-Safe with the safe set shrunk to |x| <= x_bar.
+# x_bar in {0, 1, 2, 3, 4} m is the env's ``constraint_position`` (0 is approximated by
+# 1e-3 m: the parameter must be positive); the safety cost starts at that position
+# (``safety_margin=1``). One swept program over the five values.
+XBAR = {"0": 1e-3, "1": 1.0, "2": 2.0, "3": 3.0, "4": 4.0}
+ABLATION_CONSTRAINT = Experiment(
+    name="ablation_constraint",
+    claim="As the safe set shrinks LSAC trades return for safety, and it fails (the pole "
+    "falls at once) when only the origin is safe (thesis Figs. 5-28, 5-29).",
+    runs={
+        "lsac": (
+            "lsac",
+            "cartpole-safe",
+            ("env.safety_margin=1",),
+            None,
+            ("env.constraint_position=" + ",".join(f"{v:g}" for v in XBAR.values()),),
+        )
+    },
+)
