@@ -48,36 +48,38 @@ def _mjx(results: Sequence[Result]) -> list[Panel]:
     ]
 
 
-def _offpolicy(results: Sequence[Result]) -> list[Panel]:
+def _per_file(
+    results: Sequence[Result], point: Callable, keep: Callable[[Series], bool] | None = None
+) -> list[Panel]:
+    """One panel per result file; ``point(row)``: ``(line, x, y)``, or None for no point;
+    ``keep(lines)``: whether the file's panel is drawn (default: always)."""
     panels = []
     for res in results:
         lines: Series = defaultdict(list)
-        for r in res.rows:
-            lines[f"{r['impl']} {r['algo']}"].append((r["seeds"], r["env_steps_per_s"]))
-        panels.append((f"{res.card}, {res.date}", dict(lines)))
-    return panels
-
-
-def _onpolicy(results: Sequence[Result]) -> list[Panel]:
-    panels = []
-    for res in results:
-        lines: Series = defaultdict(list)
-        for r in res.rows:
-            if r.get("env_steps_per_s"):
-                lines[f"{r.get('peer')} {r['algo']}"].append((r["seeds"], r["env_steps_per_s"]))
-        if any(k.startswith("lyajax") for k in lines):
+        for p in filter(None, map(point, res.rows)):
+            lines[p[0]].append(p[1:])
+        if keep is None or keep(lines):
             panels.append((f"{res.card}, {res.date}", dict(lines)))
     return panels
 
 
+def _offpolicy(results: Sequence[Result]) -> list[Panel]:
+    point = lambda r: (f"{r['impl']} {r['algo']}", r["seeds"], r["env_steps_per_s"])
+    return _per_file(results, point)
+
+
+def _onpolicy(results: Sequence[Result]) -> list[Panel]:
+    def point(r):
+        if r.get("env_steps_per_s"):
+            return f"{r.get('peer')} {r['algo']}", r["seeds"], r["env_steps_per_s"]
+        return None
+
+    return _per_file(results, point, keep=lambda lines: any(k.startswith("lyajax") for k in lines))
+
+
 def _scaling(results: Sequence[Result]) -> list[Panel]:
-    panels = []
-    for res in results:
-        lines: Series = defaultdict(list)
-        for r in res.rows:
-            lines[r["case"]].append((r["devices"], r["env_steps_per_s"]))
-        panels.append((f"{res.card}, {res.date}", dict(lines)))
-    return panels
+    point = lambda r: (r["case"], r["devices"], r["env_steps_per_s"])
+    return _per_file(results, point)
 
 
 #: suite -> (panels, x label, y label)

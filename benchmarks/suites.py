@@ -13,6 +13,12 @@ from __future__ import annotations
 
 import dataclasses
 
+
+def argv(line: str) -> tuple[str, ...]:
+    """The arguments of a command line (words without spaces of their own)."""
+    return tuple(line.split())
+
+
 #: Seconds one device call may run; every suite's full-size steps fit inside it.
 DEVICE_BUDGET_S = 600
 
@@ -65,16 +71,7 @@ SUITES: dict[str, Suite] = {
                 Step(
                     module="envs",
                     args=("--envs", "all", "--batch", "1,1024,65536"),
-                    quick=(
-                        "--envs",
-                        "cartpole-cost",
-                        "--batch",
-                        "1,8",
-                        "--steps",
-                        "5",
-                        "--repeats",
-                        "1",
-                    ),  # fmt: skip
+                    quick=argv("--envs cartpole-cost --batch 1,8 --steps 5 --repeats 1"),
                     timeout_s=170,
                 ),
             ),
@@ -89,14 +86,8 @@ SUITES: dict[str, Suite] = {
                     args=(
                         "--envs",
                         *_FAST_MJX,
-                        "--batches",
-                        "4096",
-                        "--steps",
-                        "50",
-                        "--repeats",
-                        "2",
-                        "--brax-matched-batches",
-                        "--brax-own-batches",
+                        *argv("--batches 4096 --steps 50 --repeats 2"),
+                        *argv("--brax-matched-batches --brax-own-batches"),
                     ),
                     quick=("--tiny", "--envs", "halfcheetah-safe-fast"),
                     timeout_s=540,
@@ -138,17 +129,7 @@ SUITES: dict[str, Suite] = {
             steps=(
                 Step(
                     module="onpolicy",
-                    args=(
-                        "--append",
-                        "--peer",
-                        "skip",
-                        "--algos",
-                        "ppo,lppo",
-                        "--seeds",
-                        "1,16",
-                        "--steps",
-                        "2000000",
-                    ),
+                    args=argv("--append --peer skip --algos ppo,lppo --seeds 1,16 --steps 2000000"),
                     quick=("--tiny", "--algos", "ppo", "--peer", "skip"),
                     timeout_s=380,
                 ),
@@ -167,24 +148,10 @@ SUITES: dict[str, Suite] = {
             steps=(
                 Step(
                     module="mjx_train",
-                    args=(
-                        "--rows",
-                        "ppo:halfcheetah-safe",
-                        "lppo:ant-safe",
-                        "--seeds",
-                        "10",
-                        "--steps",
-                        "1000000",
+                    args=argv(
+                        "--rows ppo:halfcheetah-safe lppo:ant-safe --seeds 10 --steps 1000000"
                     ),
-                    quick=(
-                        "--rows",
-                        "sac:cartpole-cost",
-                        "--seeds",
-                        "2",
-                        "--steps",
-                        "1000",
-                        *_TINY_SETS,
-                    ),
+                    quick=(*argv("--rows sac:cartpole-cost --seeds 2 --steps 1000"), *_TINY_SETS),
                     timeout_s=400,
                 ),
                 Step(
@@ -202,17 +169,7 @@ SUITES: dict[str, Suite] = {
                 Step(
                     module="scaling",
                     args=("--devices", "all"),
-                    quick=(
-                        "--tiny",
-                        "--algos",
-                        "lac",
-                        "--layouts",
-                        "seeds",
-                        "--devices",
-                        "1",
-                        "--repeats",
-                        "1",
-                    ),  # fmt: skip
+                    quick=argv("--tiny --algos lac --layouts seeds --devices 1 --repeats 1"),
                     timeout_s=540,
                 ),
             ),

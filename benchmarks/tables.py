@@ -8,7 +8,7 @@ file's versions and recorded conditions.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from benchmarks.adapters import Result
@@ -29,8 +29,21 @@ def fixed(x: Any, digits: int = 1) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
-def where(res: Result) -> list[str]:
-    return [res.card, res.date]
+def per_file_table(
+    results: Sequence[Result], columns: Sequence[str], rows_of: Callable[[Result], list]
+) -> str:
+    """``card | date | columns | file``: the rows ``rows_of(res)`` (their own cells) of every
+    result file, each behind the file's card and date and before its name."""
+    head = ["card", "date", *columns, "file"]
+    rows = [
+        [res.card, res.date, *cells, f"`{res.file}`"] for res in results for cells in rows_of(res)
+    ]
+    return markdown_table(rows, head) if rows else NONE
+
+
+def each_row(cells: Callable[[dict], list]) -> Callable[[Result], list]:
+    """``rows_of`` of a table whose cells are those of one row alone."""
+    return lambda res: [cells(r) for r in res.rows]
 
 
 def files_list(results: Sequence[Result]) -> str:
@@ -70,96 +83,53 @@ def envs_tables(results: Sequence[Result]) -> str:
     return "\n\n".join(parts)
 
 
-_MJX_HEAD = [
-    "card",
-    "date",
-    "task",
-    "batch",
-    "ours (env steps/s)",
-    "raw mjx.step ÷ frame_skip",
-    "ours / raw",
-    "brax code, our model",
-    "ours / brax code",
-    "brax robot, our solver",
-    "ours / brax robot",
-    "brax robot, own solver",
-    "compile s (ours)",
-    "raw baseline",
-    "file",
-]
+_MJX_COLUMNS = ("task", "batch", "ours (env steps/s)", "raw mjx.step ÷ frame_skip", "ours / raw",
+                "brax code, our model", "ours / brax code", "brax robot, our solver",
+                "ours / brax robot", "brax robot, own solver", "compile s (ours)",
+                "raw baseline")  # fmt: skip
 
 
-def _mjx_row(res: Result, r: dict) -> list:
+def _mjx_cells(r: dict) -> list:
     ours = r.get("env_steps_per_s")
     same = r.get("brax_samerobot_env_steps_per_s")
     matched = r.get("brax_matched_env_steps_per_s")
     own = r.get("brax_own_env_steps_per_s") or r.get("brax_env_steps_per_s")
     baseline = r.get("raw_baseline", "rest pose, zero control (superseded)")
-    return [
-        *where(res),
-        r["env"],
-        r["batch"],
-        ours,
-        r.get("raw_env_steps_per_s"),
-        ratio(ours, r.get("raw_env_steps_per_s")),
-        same,
-        ratio(ours, same),
-        matched,
-        ratio(ours, matched),
-        own,
-        fixed(r.get("compile_s")),
-        baseline,
-        f"`{res.file}`",
-    ]
+    raw = r.get("raw_env_steps_per_s")
+    return [r["env"], r["batch"], ours, raw, ratio(ours, raw), same, ratio(ours, same),
+            matched, ratio(ours, matched), own, fixed(r.get("compile_s")), baseline]  # fmt: skip
 
 
 def mjx_table(results: Sequence[Result]) -> str:
-    rows = [_mjx_row(res, r) for res in results for r in res.rows]
-    return markdown_table(rows, _MJX_HEAD) if rows else NONE
+    return per_file_table(results, _MJX_COLUMNS, each_row(_mjx_cells))
+
+
+_OFFPOLICY_COLUMNS = ("impl", "algo", "seeds", "compile s", "seed-steps/s", "grad steps/s",
+                      "wall s", "x SB3", "wall / one seed")  # fmt: skip
+
+
+def _offpolicy_rows(res: Result) -> list:
+    sb3 = next((r for r in res.rows if r.get("impl") == "sb3"), {})
+    one = {r["algo"]: r["wall_s"] for r in res.rows if r.get("seeds") == 1 and r["impl"] != "sb3"}
+    rows = []
+    for r in res.rows:
+        ours = r.get("impl") != "sb3"
+        rows.append([r["impl"], r["algo"], r["seeds"], fixed(r.get("compile_s")),
+                     r.get("env_steps_per_s"), r.get("grad_steps_per_s"), fixed(r.get("wall_s"), 2),
+                     ratio(r.get("env_steps_per_s"), sb3.get("env_steps_per_s")),
+                     ratio(r.get("wall_s"), one.get(r["algo"])) if ours else "–"])  # fmt: skip
+    return rows
 
 
 def offpolicy_table(results: Sequence[Result]) -> str:
-    head = [
-        "card",
-        "date",
-        "impl",
-        "algo",
-        "seeds",
-        "compile s",
-        "seed-steps/s",
-        "grad steps/s",
-        "wall s",
-        "x SB3",
-        "wall / one seed",
-        "file",
-    ]
-    rows = []
-    for res in results:
-        sb3 = next((r for r in res.rows if r.get("impl") == "sb3"), {})
-        one = {
-            r["algo"]: r["wall_s"] for r in res.rows if r.get("seeds") == 1 and r["impl"] != "sb3"
-        }
-        for r in res.rows:
-            ours = r.get("impl") != "sb3"
-            rows.append(
-                [
-                    *where(res),
-                    r["impl"],
-                    r["algo"],
-                    r["seeds"],
-                    fixed(r.get("compile_s")),
-                    r.get("env_steps_per_s"),
-                    r.get("grad_steps_per_s"),
-                    fixed(r.get("wall_s"), 2),
-                    ratio(r.get("env_steps_per_s"), sb3.get("env_steps_per_s")),
-                    ratio(r.get("wall_s"), one.get(r["algo"])) if ours else "–",
-                    f"`{res.file}`",
-                ]
-            )
-    return markdown_table(rows, head) if rows else NONE
+    return per_file_table(results, _OFFPOLICY_COLUMNS, _offpolicy_rows)
 
 
-def _onpolicy_row(res: Result, r: dict, brax: dict, one: dict) -> list:
+_ONPOLICY_COLUMNS = ("trainer", "seeds", "compile s", "wall s (brax: fastest epoch)",
+                     "env steps/s", "vs brax", "wall / one seed")  # fmt: skip
+
+
+def _onpolicy_cells(r: dict, brax: dict, one: dict) -> list:
     is_brax = r.get("peer") == "brax"
     compile_s = r.get("train_step_compile_estimate_s") if is_brax else r.get("compile_s")
     wall = min(r["epoch_s"]) if r.get("epoch_s") else r.get("wall_s")
@@ -167,146 +137,79 @@ def _onpolicy_row(res: Result, r: dict, brax: dict, one: dict) -> list:
     vs = "peer" if is_brax else vs
     per_seed = ratio(r.get("wall_s"), one.get(r["algo"])) if not is_brax else "–"
     trainer = f"{'brax' if is_brax else 'lyajax'} {r['algo'].upper()}"
-    return [
-        *where(res),
-        trainer,
-        r["seeds"],
-        fixed(compile_s),
-        fixed(wall, 2),
-        r.get("env_steps_per_s"),
-        vs,
-        per_seed,
-        f"`{res.file}`",
-    ]
+    return [trainer, r["seeds"], fixed(compile_s), fixed(wall, 2), r.get("env_steps_per_s"), vs,
+            per_seed]  # fmt: skip
+
+
+def _onpolicy_rows(res: Result) -> list:
+    done = [r for r in res.rows if not r.get("skipped")]
+    brax = next((r for r in done if r.get("peer") == "brax"), {})
+    one = {r["algo"]: r["wall_s"] for r in done if r.get("peer") == "lyajax" and r["seeds"] == 1}
+    return [_onpolicy_cells(r, brax, one) for r in done]
 
 
 def onpolicy_table(results: Sequence[Result]) -> str:
-    head = [
-        "card",
-        "date",
-        "trainer",
-        "seeds",
-        "compile s",
-        "wall s (brax: fastest epoch)",
-        "env steps/s",
-        "vs brax",
-        "wall / one seed",
-        "file",
-    ]
-    rows = []
-    for res in results:
-        done = [r for r in res.rows if not r.get("skipped")]
-        brax = next((r for r in done if r.get("peer") == "brax"), {})
-        one = {
-            r["algo"]: r["wall_s"] for r in done if r.get("peer") == "lyajax" and r["seeds"] == 1
-        }
-        rows += [_onpolicy_row(res, r, brax, one) for r in done]
-    return markdown_table(rows, head) if rows else NONE
+    return per_file_table(results, _ONPOLICY_COLUMNS, _onpolicy_rows)
+
+
+def _compile_cells(r: dict) -> list:
+    what = r.get("mode") or f"compile cache, {r.get('cache')} (lyajax train)"
+    return [r.get("env", "cartpole-cost"), what, r.get("num_envs", "–"), fixed(r.get("lower_s")),
+            fixed(r.get("compile_s"))]  # fmt: skip
 
 
 def compile_table(results: Sequence[Result]) -> str:
-    head = ["card", "date", "env", "program", "num_envs", "lower s", "XLA compile s", "file"]
-    rows = []
-    for res in results:
-        for r in res.rows:
-            what = r.get("mode") or f"compile cache, {r.get('cache')} (lyajax train)"
-            rows.append(
-                [
-                    *where(res),
-                    r.get("env", "cartpole-cost"),
-                    what,
-                    r.get("num_envs", "–"),
-                    fixed(r.get("lower_s")),
-                    fixed(r.get("compile_s")),
-                    f"`{res.file}`",
-                ]
-            )
-    return markdown_table(rows, head) if rows else NONE
+    columns = ("env", "program", "num_envs", "lower s", "XLA compile s")
+    return per_file_table(results, columns, each_row(_compile_cells))
+
+
+_SCALING_COLUMNS = ("case", "devices", "seeds", "envs", "compile s", "wall s", "seeds/s",
+                    "env steps/s", "efficiency")  # fmt: skip
+
+
+def _scaling_cells(r: dict) -> list:
+    return [r["case"], r["devices"], r.get("seeds", 1), r.get("num_envs", "–"),
+            fixed(r.get("compile_s")), fixed(r.get("wall_s_median"), 2), r.get("seeds_per_s"),
+            r.get("env_steps_per_s"), fixed(r.get("efficiency"), 2)]  # fmt: skip
 
 
 def scaling_table(results: Sequence[Result]) -> str:
-    head = [
-        "card",
-        "date",
-        "case",
-        "devices",
-        "seeds",
-        "envs",
-        "compile s",
-        "wall s",
-        "seeds/s",
-        "env steps/s",
-        "efficiency",
-        "file",
-    ]
-    rows = [
-        [
-            *where(res),
-            r["case"],
-            r["devices"],
-            r.get("seeds", 1),
-            r.get("num_envs", "–"),
-            fixed(r.get("compile_s")),
-            fixed(r.get("wall_s_median"), 2),
-            r.get("seeds_per_s"),
-            r.get("env_steps_per_s"),
-            fixed(r.get("efficiency"), 2),
-            f"`{res.file}`",
-        ]
-        for res in results
-        for r in res.rows
-    ]
-    return markdown_table(rows, head) if rows else NONE
+    return per_file_table(results, _SCALING_COLUMNS, each_row(_scaling_cells))
+
+
+_STABILITY_COLUMNS = ("task", "env steps", "diverged", "per 1e7", "95 % upper per 1e7",
+                      "non-finite", "implausible", "peak max-abs qvel / bound")  # fmt: skip
+_STABILITY_COUNTS = ("steps", "diverged", "diverged_per_1e7", "diverged_per_1e7_upper95",
+                     "nan_state", "implausible")  # fmt: skip
+
+
+def _stability_cells(r: dict) -> list:
+    counts = [r.get(k) for k in _STABILITY_COUNTS]
+    return [r["name"], *counts, fixed(r.get("peak_qvel_ratio"), 2)]
 
 
 def stability_table(results: Sequence[Result]) -> str:
-    head = [
-        "card",
-        "date",
-        "task",
-        "env steps",
-        "diverged",
-        "per 1e7",
-        "95 % upper per 1e7",
-        "non-finite",
-        "implausible",
-        "peak max-abs qvel / bound",
-        "file",
-    ]
-    rows = [
-        [
-            *where(res),
-            r["name"],
-            r.get("steps"),
-            r.get("diverged"),
-            r.get("diverged_per_1e7"),
-            r.get("diverged_per_1e7_upper95"),
-            r.get("nan_state"),
-            r.get("implausible"),
-            fixed(r.get("peak_qvel_ratio"), 2),
-            f"`{res.file}`",
-        ]
-        for res in results
-        for r in res.rows
-    ]
-    return markdown_table(rows, head) if rows else NONE
+    return per_file_table(results, _STABILITY_COLUMNS, each_row(_stability_cells))
 
 
 _FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
+_MJX_TRAIN_COLUMNS = ("impl", "algo", "env", "seeds", "steps / seed", "compile s", "run s",
+                      "process wall s", "seed-steps/s", "x SB3")  # fmt: skip
+
+
+def _mjx_train_rows(res: Result) -> list:
+    sb3 = {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
+    rows = []
+    for r in res.rows:
+        peer = sb3.get(_FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
+        note = r.get("skipped") or ("failed" if r.get("failed") else None)
+        rate = r.get("env_steps_per_s") or note
+        rows.append([r["impl"], r["algo"], r["env"], r["seeds"], r["steps"],
+                     fixed(r.get("compile_s")), fixed(r.get("run_s") or r.get("wall_s")),
+                     fixed(r.get("process_wall_s")), rate,
+                     ratio(r.get("env_steps_per_s"), peer)])  # fmt: skip
+    return rows
 
 
 def mjx_train_table(results: Sequence[Result]) -> str:
-    head = ["card", "date", "impl", "algo", "env", "seeds", "steps / seed", "compile s",
-            "run s", "process wall s", "seed-steps/s", "x SB3", "file"]  # fmt: skip
-    rows = []
-    for res in results:
-        sb3 = {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
-        for r in res.rows:
-            peer = sb3.get(_FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
-            note = r.get("skipped") or ("failed" if r.get("failed") else None)
-            rate = r.get("env_steps_per_s") or note
-            rows.append([*where(res), r["impl"], r["algo"], r["env"], r["seeds"], r["steps"],
-                         fixed(r.get("compile_s")), fixed(r.get("run_s") or r.get("wall_s")),
-                         fixed(r.get("process_wall_s")), rate,
-                         ratio(r.get("env_steps_per_s"), peer), f"`{res.file}`"])  # fmt: skip
-    return markdown_table(rows, head) if rows else NONE
+    return per_file_table(results, _MJX_TRAIN_COLUMNS, _mjx_train_rows)
