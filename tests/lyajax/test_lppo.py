@@ -10,6 +10,7 @@ import pytest
 
 from lyajax.agents import lppo
 from lyajax.losses import lyapunov as LY
+from tests.lyajax.fakes import fake_rollout
 
 
 def _run_schedule(rule, sums, ep_costs, ended, alpha3=1e-9, bound=0.2):
@@ -94,28 +95,6 @@ def test_default_config_table_5_1():
     assert lppo.default_config("point-circle").lyapunov_target == "cost"
 
 
-def _fake_rollout(key, t_len=8, n=4, obs=3, act=2):
-    from lyajax.types import Rollout, Transition
-
-    ks = jax.random.split(key, 4)
-    tr = Transition(
-        obs=jax.random.normal(ks[0], (t_len, n, obs)),
-        action=jax.random.normal(ks[1], (t_len, n, act)),
-        reward=jax.random.normal(ks[2], (t_len, n)),
-        cost=jnp.zeros((t_len, n)),
-        safety_cost=jnp.abs(jax.random.normal(ks[3], (t_len, n))),
-        next_obs=jax.random.normal(ks[0], (t_len, n, obs)) + 0.1,
-        terminated=jnp.zeros((t_len, n)),
-        truncated=jnp.zeros((t_len, n)).at[3].set(1.0),
-    )
-    extras = {
-        "log_prob": jnp.full((t_len, n), -2.0),
-        "mean": jnp.zeros((t_len, n, act)),
-        "log_std": jnp.zeros((t_len, n, act)),
-    }
-    return Rollout(tr, extras, tr.next_obs[-1], jnp.float32(0.0), jnp.float32(0.0))
-
-
 @pytest.mark.parametrize(
     "variant", [{}, {"lyapunov_net": "policy_head", "lyapunov_target": "value"}]
 )
@@ -123,7 +102,7 @@ def test_update_moves_duals(variant):
     cfg = dataclasses.replace(lppo.Config(), num_minibatches=4, num_epochs=1, **variant)
     agent = lppo.make(3, 2, cfg)
     state = agent.init(jax.random.key(0))
-    rollout = _fake_rollout(jax.random.key(1))
+    rollout = fake_rollout(jax.random.key(1))
     new, metrics = jax.jit(agent.update)(jax.random.key(2), state, rollout, jnp.float32(1.0))
     assert float(new.duals["alpha3"]) == pytest.approx(1.5e-9)  # safety cost > 0 in rollout
     assert float(new.duals["lagrange_multiplier"]) >= 0.0
@@ -153,7 +132,7 @@ def test_log_adam_multiplier_is_a_parameter():
     agent = lppo.make(3, 2, cfg)
     state = agent.init(jax.random.key(0))
     assert float(state.params[lppo.LOG_LAGRANGE]) == pytest.approx(0.0)  # log(lambda_0 = 1)
-    rollout = _fake_rollout(jax.random.key(1))
+    rollout = fake_rollout(jax.random.key(1))
     new, metrics = jax.jit(agent.update)(jax.random.key(2), state, rollout, jnp.float32(1.0))
     log_lam = float(new.params[lppo.LOG_LAGRANGE])
     assert log_lam != 0.0  # the joint Adam moved log lambda
@@ -168,7 +147,7 @@ def test_clipped_ratio_update_runs():
     agent = lppo.make(3, 2, cfg)
     state = agent.init(jax.random.key(0))
     new, metrics = jax.jit(agent.update)(
-        jax.random.key(2), state, _fake_rollout(jax.random.key(1)), jnp.float32(1.0)
+        jax.random.key(2), state, fake_rollout(jax.random.key(1)), jnp.float32(1.0)
     )
     assert np.isfinite(float(metrics["train/lyapunov_delta"]))
     assert float(new.duals["lagrange_multiplier"]) >= 0.0

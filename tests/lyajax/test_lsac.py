@@ -15,34 +15,10 @@ import pytest
 from lyajax import algos
 from lyajax import metrics as M
 from lyajax.agents import lsac
-from lyajax.types import OffPolicyBatch, Transition
+from lyajax.types import OffPolicyBatch
+from tests.lyajax.fakes import ACT, OBS, relu_s0_critic, transitions
 
-OBS, ACT = 3, 1
 TINY = dict(activation="relu", actor_hidden=(8,), critic_hidden=(8,), safety_hidden=(1,))
-
-
-def transitions(key, n, safety_cost=None, obs_scale=1.0):
-    """Random transitions with positive obs[0] (so relu(s_0) = s_0)."""
-    k = jax.random.split(key, 6)
-    obs = jax.random.uniform(k[0], (n, OBS), minval=0.1, maxval=2.0) * obs_scale
-    nxt = jax.random.uniform(k[1], (n, OBS), minval=0.1, maxval=2.0) * obs_scale
-    b = jax.random.uniform(k[2], (n,)) if safety_cost is None else jnp.full((n,), safety_cost)
-    return Transition(
-        obs=obs,
-        action=jax.random.uniform(k[3], (n, ACT), minval=-1, maxval=1),
-        reward=jax.random.normal(k[4], (n,)),
-        cost=jnp.zeros((n,)),
-        safety_cost=b,
-        next_obs=nxt,
-        terminated=(jax.random.uniform(k[5], (n,)) < 0.3).astype(jnp.float32),
-        truncated=jnp.zeros((n,)),
-    )
-
-
-def relu_s0_critic():
-    """Linear-head L_c params with L(s, a) = relu(s_0) (input = concat(s, a))."""
-    w1 = jnp.zeros((OBS + ACT, 1)).at[0, 0].set(1.0)
-    return [{"w": w1, "b": jnp.zeros((1,))}, {"w": jnp.ones((1, 1)), "b": jnp.zeros((1,))}]
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ import pytest
 from lyajax import algos
 from lyajax.agents import ppo, sppo
 from lyajax.losses import ppo as L
+from tests.lyajax.fakes import fake_rollout
 
 
 def test_clipped_surrogate_by_hand():
@@ -86,35 +87,13 @@ def test_registry_entries():
     assert ppo.default_config("quadrotor-safe").learning_rate == 1e-3
 
 
-def _fake_rollout(key, t_len=8, n=4, obs=3, act=2):
-    from lyajax.types import Rollout, Transition
-
-    ks = jax.random.split(key, 4)
-    tr = Transition(
-        obs=jax.random.normal(ks[0], (t_len, n, obs)),
-        action=jax.random.normal(ks[1], (t_len, n, act)),
-        reward=jax.random.normal(ks[2], (t_len, n)),
-        cost=jnp.zeros((t_len, n)),
-        safety_cost=jnp.abs(jax.random.normal(ks[3], (t_len, n))),
-        next_obs=jax.random.normal(ks[0], (t_len, n, obs)) + 0.1,
-        terminated=jnp.zeros((t_len, n)),
-        truncated=jnp.zeros((t_len, n)).at[3].set(1.0),
-    )
-    extras = {
-        "log_prob": jnp.full((t_len, n), -2.0),
-        "mean": jnp.zeros((t_len, n, act)),
-        "log_std": jnp.zeros((t_len, n, act)),
-    }
-    return Rollout(tr, extras, tr.next_obs[-1], jnp.float32(0.0), jnp.float32(0.0))
-
-
 @pytest.mark.parametrize("module", [ppo, sppo])
 def test_update_runs_and_changes_params(module):
     cfg = dataclasses.replace(module.Config(), num_minibatches=4, num_epochs=2)
     agent = module.make(3, 2, cfg)
     state = agent.init(jax.random.key(0))
     key = jax.random.key(1)
-    rollout = _fake_rollout(key)
+    rollout = fake_rollout(key)
     # actions and log-probs from the current policy, as the trainer collects them
     obs = rollout.transitions.obs
     acts, extras = jax.vmap(jax.vmap(agent.act, (0, None, 0)), (0, None, 0))(
@@ -137,7 +116,7 @@ def test_minibatch_count_must_divide_batch():
     agent = ppo.make(3, 2, cfg)
     state = agent.init(jax.random.key(0))
     with pytest.raises(ValueError, match="num_minibatches = 5 does not divide.*32"):
-        agent.update(jax.random.key(1), state, _fake_rollout(jax.random.key(2)), 1.0)
+        agent.update(jax.random.key(1), state, fake_rollout(jax.random.key(2)), 1.0)
 
 
 def test_sppo_safety_surrogate_clip_variant():

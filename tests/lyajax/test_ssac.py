@@ -7,32 +7,10 @@ import pytest
 
 from lyajax import metrics as M
 from lyajax.agents import lsac, ssac
-from lyajax.types import OffPolicyBatch, Transition
+from lyajax.types import OffPolicyBatch
+from tests.lyajax.fakes import ACT, OBS, relu_s0_critic, transitions
 
-OBS, ACT = 3, 1
 TINY = dict(activation="relu", actor_hidden=(8,), critic_hidden=(8,), safety_hidden=(1,))
-
-
-def transitions(key, n, safety_cost=None):
-    """Random transitions with positive obs[0] (so relu(s_0) = s_0)."""
-    k = jax.random.split(key, 6)
-    b = jax.random.uniform(k[2], (n,)) if safety_cost is None else jnp.full((n,), safety_cost)
-    return Transition(
-        obs=jax.random.uniform(k[0], (n, OBS), minval=0.5, maxval=2.0),
-        action=jax.random.uniform(k[3], (n, ACT), minval=-1, maxval=1),
-        reward=jax.random.normal(k[4], (n,)),
-        cost=jnp.zeros((n,)),
-        safety_cost=b,
-        next_obs=jax.random.uniform(k[1], (n, OBS), minval=0.1, maxval=2.0),
-        terminated=(jax.random.uniform(k[5], (n,)) < 0.3).astype(jnp.float32),
-        truncated=jnp.zeros((n,)),
-    )
-
-
-def relu_s0_critic():
-    """Linear-head Q_c params with Q_c(s, a) = relu(s_0) (input = concat(s, a))."""
-    w1 = jnp.zeros((OBS + ACT, 1)).at[0, 0].set(1.0)
-    return [{"w": w1, "b": jnp.zeros((1,))}, {"w": jnp.ones((1, 1)), "b": jnp.zeros((1,))}]
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +19,7 @@ def setup():
     agent = ssac.make(OBS, ACT, cfg)
     st = agent.init(jax.random.key(0))
     st = st._replace(safety_critic=relu_s0_critic(), target_safety_critic=relu_s0_critic())
-    main = transitions(jax.random.key(1), 16)
+    main = transitions(jax.random.key(1), 16, obs_low=0.5)
     loss_fn = jax.jit(lambda p, s, k, b: ssac.losses(cfg, p, s, k, b))
     return cfg, agent, st, OffPolicyBatch(main, main, jnp.asarray(False)), loss_fn
 
@@ -105,7 +83,7 @@ def test_probe_safety_critic_gives_b_over_one_minus_gamma_s():
     cfg = ssac.Config(tau=0.05, lr_safety=3e-3, lr_actor=0.0, activation="relu", actor_hidden=(16,),
                       critic_hidden=(16,), safety_hidden=(32, 32))  # fmt: skip
     agent = ssac.make(OBS, ACT, cfg)
-    data = transitions(jax.random.key(7), 64, safety_cost=b_const)
+    data = transitions(jax.random.key(7), 64, safety_cost=b_const, obs_low=0.5)
     # next states drawn from the trained states, so the bootstrap never extrapolates in s
     data = data._replace(terminated=jnp.zeros((64,)), next_obs=jnp.roll(data.obs, 1, axis=0))
     batch = OffPolicyBatch(data, data, jnp.asarray(False))
