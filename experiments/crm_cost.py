@@ -25,9 +25,11 @@ and per seed the CRM's agreement with the labels on its own data and where along
 other states 0) the learned cost turns on. Written: ``experiments/results/crm_cost.json``
 (``--quick``: ``crm_cost_quick.json``) with device, versions and wall times.
 
-``--quick`` (CPU, minutes): 2 seeds, 20 000 env steps, 64-64 networks, a 1 000-step CRM. The
-full setting (a GPU job): 5 seeds, LSAC's CartPole default budget (6e5 env steps) and
-networks, a 5 000-step CRM.
+``--quick`` (CPU, minutes): 2 seeds, 20 000 env steps, one gradient step (batch 64) per env
+step, relu 64-64 networks, lambda lr 1e-3 (the recipe of the LSAC learning test), a
+1 000-step CRM. The full setting (a GPU job): 5 seeds, LSAC's CartPole defaults (Table
+5-2 agent, 6e5 env steps, 50 gradient steps of batch 256 per 100 env steps), a 5 000-step
+CRM.
 
 Usage::
 
@@ -56,15 +58,19 @@ C_UNSAFE = 3.0  # prior mean of the unsafe class (safe: 0), per latent dimension
 LATENT = 2
 CRM_HIDDEN = (64, 64)
 QUICK_NETS = (64, 64)
+#: --quick: the CPU recipe of tests/lyajax/test_learning_safe.py (which says why: one
+#: gradient step per env step, relu 64-64 nets, lambda lr 1e-3) at half its budget and a
+#: quarter of its batch
 QUICK_LOOP = {
     "eval_every": 4000,
     "eval_episodes": 4,
     "warmup_steps": 500,
-    "grad_steps_per_iter": 20,
+    "grad_steps_per_iter": 100,
     "batch_size": 64,
     "edge_batch_size": 64,
-    "edge_min_size": 64,
+    "edge_min_size": 256,
 }
+QUICK_AGENT = {"activation": "relu", "lr_lagrange": 1e-3}
 CURVES = ("eval/return", "eval/violation_rate", "eval/safety_cost")
 SCORES = ("eval/return", "eval/safety_cost", "eval/violation_rate", "eval/length")
 X_GRID = np.linspace(0.0, 8.0, 81, dtype=np.float32)  # cart positions, other states 0
@@ -80,7 +86,7 @@ def configs(steps: int | None, quick: bool):
     change = {} if steps is None else {"total_steps": steps}
     if quick:
         nets = {f: QUICK_NETS for f in ("actor_hidden", "critic_hidden", "safety_hidden")}
-        cfg = dataclasses.replace(cfg, **nets)
+        cfg = dataclasses.replace(cfg, **nets, **QUICK_AGENT)
         change = {"total_steps": 20_000, **QUICK_LOOP, **change}
     return cfg, dataclasses.replace(loop, **change)
 

@@ -1,6 +1,7 @@
 """The learned safety cost of thesis §4-4 as a traced env hook: ``SafetyCostHook`` with
-``crm.nearest_class_cost`` on CartPole-Safe, and the ``experiments/crm_cost.py`` quick
-path (heavy: two LSAC trainer compiles)."""
+``crm.nearest_class_cost`` on CartPole-Safe (CI), the class-balanced fit and the
+``experiments/crm_cost.py`` quick path (heavy: a CRM fit compile; two LSAC trainer
+compiles)."""
 
 from __future__ import annotations
 
@@ -77,9 +78,11 @@ def test_hook_puts_the_crm_cost_into_safety_cost_with_traced_params():
     assert np.all(np.asarray(s0.info["true_safety_cost"]) == 0.0)
 
 
+@pytest.mark.heavy
 def test_cost_model_from_labelled_states_separates_the_band():
     """A short CRM fit on states labelled by CartPole-Safe's band (|x| > 3.2): the cost is 0
-    well inside, positive well outside (a 300-step fit)."""
+    well inside, positive well outside (a 300-step fit; about 19 s on the loaded 2-core
+    box, so heavy: test_crm.py's fit runs in CI)."""
     rng = np.random.default_rng(0)
     x = rng.uniform([-1.0, -1, -0.2, -1], [7.0, 1, 0.2, 1], (1000, 4)).astype(np.float32)
     unsafe = np.abs(x[:, 0]) > 3.2
