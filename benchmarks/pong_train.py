@@ -29,6 +29,7 @@ from typing import Any
 
 import jax
 
+import envs_jax  # noqa: F401  (before the first JAX computation: its XLA flags)
 from benchmarks.common import (
     device_tag,
     environment_record,

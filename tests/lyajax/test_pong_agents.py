@@ -77,6 +77,19 @@ def test_log_prob_and_entropy_by_hand():
         common.dist_log_prob(dist, jnp.array([0.3, 1.0]), cfg)
 
 
+def test_categorical_mlp_branch_shapes():
+    """A discrete env with vector observations: categorical head on the tanh MLP trunk
+    (shapes only, ``jax.eval_shape``: nothing is compiled)."""
+    cfg = ppo.Config(action_dist="categorical", hidden=(16, 8))
+    agent = ppo.make(5, 3, cfg)
+    state = jax.eval_shape(agent.init, jax.random.key(0))
+    pol = state.params["policy"]
+    assert set(pol) == {"trunk", "logits"} and pol["logits"]["w"].shape == (8, 3)
+    assert state.params["value"][-1]["w"].shape == (8, 1)  # its own MLP, as for Gaussian
+    a, ex = jax.eval_shape(lambda k, s: agent.act(k, s, jnp.zeros(5)), jax.random.key(0), state)
+    assert (a.shape, a.dtype, ex["logits"].shape) == ((), jnp.int32, (3,))
+
+
 def _rollout(seed, t_len=2, n=2, obs_size=SMALL):
     """A synthetic ``[T, N]`` pixel rollout (numpy draws: no eager XLA compiles)."""
     rng = np.random.default_rng(seed)
