@@ -11,7 +11,8 @@ minibatches, entropy 0.01, lr 2.5e-4, alpha3 0.005; 4 epochs and clip 0.1 of the
 baselines Atari PPO2; the Nature CNN of thesis §5-3-1) and the code's Atari loop (reference
 notes §1.6): 8 envs x 128 steps per update, 2e7 env steps per seed (thesis §5-1-5: "the
 maximum global steps is 2e7"). Evaluations: every 409 600 env steps (400 updates), 8
-deterministic episodes of at most 27 000 steps (the env's ``eval_horizon``).
+deterministic episodes of at most 27 000 steps (the env's ``eval_horizon``); the loop keeps
+whole chunks, so a run is 48 evaluations = 19 200 updates = 19 660 800 env steps per seed.
 
 ``--quick`` is a CPU smoke run (2 seeds, 2 envs x 8 steps, 16 env steps, evaluations of 4
 steps): it checks the plumbing only. Nothing of this experiment has run on a GPU yet.

@@ -23,7 +23,7 @@ def test_items_parse_and_loop_fits(exp):
         changes, env_overrides = parse_sets(list(sets), configs)
         assert not env_overrides
         train = replace_fields(configs["train"], dict(changes["train"], total_steps=steps))
-        assert train.num_evals >= 1
+        assert train.num_evals == (48 if exp is pong_safe.EXPERIMENT else 1)
         replace_fields(configs["agent"], changes["agent"])
     full = pong_safe.EXPERIMENT.runs["lppo"]
     assert full[3] == 20_000_000 and "num_envs=8" in full[2] and "unroll_length=128" in full[2]
