@@ -51,14 +51,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import (
-    MjxTask,
-    control_from_action,
-    guard_physics,
-    guard_signals,
-    package_asset,
-)
+from envs_jax.base import Box, EnvState, f32, make_state
+from envs_jax.mjx.base import guard_physics
+from envs_jax.mjx.locomotion import Locomotion, cost_task, safe_task
 
 
 class AntParams(NamedTuple):
@@ -90,7 +85,7 @@ class AntParams(NamedTuple):
     target_speed: jax.Array
 
 
-class Ant:
+class Ant(Locomotion):
     """MJX Ant with the thesis's safety cost or the LAC code's tracking cost.
 
     Args:
@@ -106,68 +101,34 @@ class Ant:
     max_steps = 200
 
     def __init__(self, task: str = "safe", solver: str = "xml", world_cfrc_in_obs: bool = False):
-        if task not in ("safe", "cost"):
-            raise ValueError(f"Ant: task must be 'safe' or 'cost', got {task!r}")
-        self.task = task
-        self.name = f"ant-{task}" + ("" if solver == "xml" else f"-{solver}")
-        xml = package_asset("gymnasium", "gymnasium[mujoco]", "envs/mujoco/assets/ant.xml")
-        self.sim = MjxTask(xml, self.frame_skip, solver)
-        m = self.sim.mj_model
+        super().__init__("ant", "ant.xml", task, solver)
         self.torso = self.sim.body_id("torso")
-        self.init_qpos = jnp.asarray(m.qpos0, jnp.float32)
-        self.nq, self.nv, self.nbody = int(m.nq), int(m.nv), int(m.nbody)
+        self.nbody = int(self.sim.mj_model.nbody)
         self.cfrc_from = 0 if world_cfrc_in_obs else 1
-        self.action_size = int(m.nu)
         self.obs_size = self.nq - 2 + self.nv + 6 * (self.nbody - self.cfrc_from)
         self.observation_space = Box(-jnp.inf, jnp.inf, (self.obs_size,))
-        self.action_space = Box(-1.0, 1.0, (self.action_size,))
 
     def default_params(self) -> AntParams:
         return AntParams(
-            disturbance=jnp.zeros(self.action_size, jnp.float32),
-            action_noise=f32(0.0),
-            reset_noise=f32(0.1),
             ctrl_cost_weight=f32(0.5),
             contact_cost_weight=f32(5e-4),
             survive_reward=f32(1.0),
             healthy_z_low=f32(0.2),
             healthy_z_high=f32(1.0),
-            speed_limit=f32(0.9 * 3.0),
-            violation_speed=f32(3.0),
-            target_speed=f32(1.0),
+            **self._shared_params(),
         )
 
     def _obs(self, data, contact: jax.Array) -> jax.Array:
         """``qpos[2:] ++ qvel ++ contact[cfrc_from:]`` with ``contact`` = clipped cfrc_ext."""
         return jnp.concatenate([data.qpos[2:], data.qvel, contact[self.cfrc_from :].ravel()])
 
-    @staticmethod
-    def _info(v, violation, nan_action, nan_state, diverged=False) -> dict:
-        return {
-            "x_velocity": v,
-            "violation": violation,
-            "nan_action": nan_action,
-            "nan_state": nan_state,
-            "diverged": diverged,
-        }
-
     def reset(self, key: jax.Array, params: AntParams) -> EnvState:
-        kq, kv = jax.random.split(key)
-        s = params.reset_noise
-        qpos = self.init_qpos + jax.random.uniform(kq, (self.nq,), jnp.float32, -s, s)
-        qvel = s * jax.random.normal(kv, (self.nv,), jnp.float32)
-        data = self.sim.init_data(qpos, qvel)
+        data = self._reset_data(key, params)
         obs = self._obs(data, jnp.zeros((self.nbody, 6), jnp.float32))
         return make_state(obs, data, info=self._info(0.0, False, False, False, False))
 
-    def physical_action(self, key, action, params) -> jax.Array:
-        """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp)."""
-        return control_from_action(key, self.sim, action, params)
-
     def step(self, key, state: EnvState, action, params: AntParams) -> EnvState:
-        action = check_action(action, self.action_size, self.name)
-        action, nan_action = sanitize_action(action)
-        ctrl = self.physical_action(key, action, params)
+        ctrl, nan_action = self._control(key, action, params)
         prev = state.sim
         new, exceeded = self.sim.checked_physics(prev, ctrl)
         data, nan_state, diverged = guard_physics(prev, self.sim.rne_post(new), exceeded)
@@ -181,29 +142,10 @@ class Ant:
                 - params.contact_cost_weight * jnp.sum(jnp.square(contact))
                 + params.survive_reward
             )
-            cost = f32(0.0)
-            safety = jnp.square(jnp.maximum(jnp.abs(v) - params.speed_limit, 0.0))
-            violation = jnp.abs(v) > params.violation_speed
             z = data.qpos[2]
             unhealthy = (z < params.healthy_z_low) | (z > params.healthy_z_high)
-            terminated = unhealthy | nan_action
+            signals = safe_task(v, params, reward, terminated=unhealthy | nan_action)
         else:
-            cost = jnp.square(v - params.target_speed)
-            reward, safety, violation = -cost, f32(0.0), jnp.asarray(False)
-            terminated = nan_action
-        reward, cost, safety, diverged = guard_signals(reward, cost, safety, diverged)
-        return make_state(
-            self._obs(data, contact),
-            data,
-            reward=reward,
-            cost=cost,
-            safety_cost=safety,
-            terminated=terminated,
-            truncated=diverged & ~terminated,
-            t=state.t + 1,
-            info=self._info(v, violation, nan_action, nan_state, diverged),
-        )
-
-    def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:
-        """-sign(a): the LAC paper's action impulse direction (notes §3)."""
-        return -jnp.sign(jnp.asarray(action, jnp.float32))
+            signals = cost_task(v, params, terminated=nan_action)
+        obs = self._obs(data, contact)
+        return self._next_state(state, obs, data, v, signals, nan_action, nan_state, diverged)

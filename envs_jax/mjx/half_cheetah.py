@@ -49,14 +49,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from envs_jax.base import Box, EnvState, check_action, f32, make_state, sanitize_action
-from envs_jax.mjx.base import (
-    MjxTask,
-    control_from_action,
-    guard_physics,
-    guard_signals,
-    package_asset,
-)
+from envs_jax.base import Box, EnvState, f32, make_state
+from envs_jax.mjx.base import guard_physics
+from envs_jax.mjx.locomotion import Locomotion, cost_task, safe_task
 
 
 class HalfCheetahParams(NamedTuple):
@@ -83,7 +78,7 @@ class HalfCheetahParams(NamedTuple):
     max_thigh_angle: jax.Array
 
 
-class HalfCheetah:
+class HalfCheetah(Locomotion):
     """MJX HalfCheetah with the thesis's safety cost or the LAC paper's tracking cost.
 
     Args:
@@ -97,89 +92,32 @@ class HalfCheetah:
     max_steps = 200
 
     def __init__(self, task: str = "safe", solver: str = "xml"):
-        if task not in ("safe", "cost"):
-            raise ValueError(f"HalfCheetah: task must be 'safe' or 'cost', got {task!r}")
-        self.task = task
-        suffix = "" if solver == "xml" else f"-{solver}"
-        self.name = f"halfcheetah-{task}{suffix}"
-        xml = package_asset("gymnasium", "gymnasium[mujoco]", "envs/mujoco/assets/half_cheetah.xml")
-        self.sim = MjxTask(xml, self.frame_skip, solver)
-        m = self.sim.mj_model
-        self.init_qpos = jnp.asarray(m.qpos0, jnp.float32)
-        self.nq, self.nv = int(m.nq), int(m.nv)
-        self.action_size = int(m.nu)
+        super().__init__("halfcheetah", "half_cheetah.xml", task, solver)
         self.obs_size = self.nq - 1 + self.nv
         self.observation_space = Box(-jnp.inf, jnp.inf, (self.obs_size,))
-        self.action_space = Box(-1.0, 1.0, (self.action_size,))
 
     def default_params(self) -> HalfCheetahParams:
         return HalfCheetahParams(
-            disturbance=jnp.zeros(self.action_size, jnp.float32),
-            action_noise=f32(0.0),
-            reset_noise=f32(0.1),
-            ctrl_cost_weight=f32(0.1),
-            speed_limit=f32(0.9 * 3.0),
-            violation_speed=f32(3.0),
-            target_speed=f32(1.0),
-            max_thigh_angle=f32(jnp.pi / 2),
+            ctrl_cost_weight=f32(0.1), max_thigh_angle=f32(jnp.pi / 2), **self._shared_params()
         )
 
     def _obs(self, data) -> jax.Array:
         return jnp.concatenate([data.qpos[1:], data.qvel])
 
     def reset(self, key: jax.Array, params: HalfCheetahParams) -> EnvState:
-        kq, kv = jax.random.split(key)
-        s = params.reset_noise
-        qpos = self.init_qpos + jax.random.uniform(kq, (self.nq,), jnp.float32, -s, s)
-        qvel = s * jax.random.normal(kv, (self.nv,), jnp.float32)
-        data = self.sim.init_data(qpos, qvel)
+        data = self._reset_data(key, params)
         return make_state(self._obs(data), data, info=self._info(0.0, False, False, False, False))
 
-    @staticmethod
-    def _info(v, violation, nan_action, nan_state, diverged=False) -> dict:
-        return {
-            "x_velocity": v,
-            "violation": violation,
-            "nan_action": nan_action,
-            "nan_state": nan_state,
-            "diverged": diverged,
-        }
-
-    def physical_action(self, key, action, params) -> jax.Array:
-        """Policy action in [-1, 1] -> the control the env receives (before MuJoCo's clamp)."""
-        return control_from_action(key, self.sim, action, params)
-
     def step(self, key, state: EnvState, action, params: HalfCheetahParams) -> EnvState:
-        action = check_action(action, self.action_size, self.name)
-        action, nan_action = sanitize_action(action)
-        ctrl = self.physical_action(key, action, params)
+        ctrl, nan_action = self._control(key, action, params)
         prev = state.sim
         data, nan_state, diverged = guard_physics(prev, *self.sim.checked_physics(prev, ctrl))
         v = (data.qpos[0] - prev.qpos[0]) / f32(self.sim.dt)
         obs = self._obs(data)
         if self.task == "safe":
             reward = v - params.ctrl_cost_weight * jnp.sum(jnp.square(ctrl))
-            cost = f32(0.0)
-            safety = jnp.square(jnp.maximum(jnp.abs(v) - params.speed_limit, 0.0))
-            violation = jnp.abs(v) > params.violation_speed
-            terminated = nan_action
+            signals = safe_task(v, params, reward, terminated=nan_action)
         else:
-            cost = jnp.square(v - params.target_speed)
-            reward, safety, violation = -cost, f32(0.0), jnp.asarray(False)
-            terminated = (jnp.abs(obs[2]) > params.max_thigh_angle) | nan_action
-        reward, cost, safety, diverged = guard_signals(reward, cost, safety, diverged)
-        return make_state(
-            obs,
-            data,
-            reward=reward,
-            cost=cost,
-            safety_cost=safety,
-            terminated=terminated,
-            truncated=diverged & ~terminated,
-            t=state.t + 1,
-            info=self._info(v, violation, nan_action, nan_state, diverged),
-        )
-
-    def disturbance_direction(self, state: EnvState, action: jax.Array) -> jax.Array:
-        """-sign(a): the LAC paper's action impulse direction (notes §3)."""
-        return -jnp.sign(jnp.asarray(action, jnp.float32))
+            thigh = jnp.abs(obs[2]) > params.max_thigh_angle
+            signals = cost_task(v, params, terminated=thigh | nan_action)
+        return self._next_state(state, obs, data, v, signals, nan_action, nan_state, diverged)
