@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import sys
 
+import envs_jax  # noqa: F401  (first: its XLA:CPU flags must precede JAX's backends)
 from experiments import learning
 
 ENV = "pong-safe"

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+import envs_jax  # noqa: F401  (first: without its XLA:CPU flags vmapped seeds' QR init hangs)
 from experiments import learning, pong_safe
 from lyajax import algos, cli
 from lyajax.overrides import parse_sets, replace_fields
