@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -32,10 +36,17 @@ def test_items_parse_and_loop_fits(exp):
 
 @pytest.mark.heavy
 def test_quick_run_writes_curves(tmp_path):
+    """``python -m experiments.pong_safe --quick`` end to end, in its own process (so that
+    envs_jax's XLA:CPU flags precede JAX's backends whatever this process imported)."""
     argv = ["--quick", "--runs", "lppo", "--root", str(tmp_path / "r"), "--results", str(tmp_path)]
-    assert pong_safe.main(argv) == 0
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    cmd = [sys.executable, "-m", "experiments.pong_safe", *argv]
+    done = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-2000:]
     data = json.loads((tmp_path / "pong_safe_quick.json").read_text())
     run = data["runs"]["lppo"]
-    assert run["finished"] and run["seeds"] == [0, 1]
+    assert run["finished"] and run["seeds"] == [0]
     for m in pong_safe.METRICS:
         assert len(run["curves"][m]["mean"]) == 1
+    assert (tmp_path / "pong_safe_quick.png").stat().st_size > 10_000
