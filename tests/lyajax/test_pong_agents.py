@@ -129,15 +129,30 @@ def _act_and_update(agent, state, tr, obs_size):
 
 @pytest.fixture(scope="module")
 def pixel_lppo():
-    """One LPPO agent on 36x36x4 stacks and its (jitted) init: the CNN's orthogonal init
-    and every CNN program are seconds of XLA compile each on CPU, so they are shared."""
+    """One LPPO agent on 36x36x4 stacks and its (jitted) init (the orthogonal init's QR
+    compiles are seconds on CPU)."""
     cfg = _pixel_config(lppo)
     agent = lppo.make(SMALL, N_ACT, cfg)
     return cfg, agent, jax.jit(agent.init)(jax.random.key(0))
 
 
-def test_categorical_cnn_policy_shapes_and_dtypes(pixel_lppo):
-    _, agent, state = pixel_lppo
+def _random_state(agent, seed=0):
+    """The agent's state with the shapes and dtypes of ``init`` but numpy-random floats
+    (skips the orthogonal init's QR compiles; ``init`` itself runs in the heavy test)."""
+    rng = np.random.default_rng(seed)
+    shapes = jax.eval_shape(agent.init, jax.random.key(0))
+
+    def fill(s):
+        if jnp.issubdtype(s.dtype, jnp.floating):
+            return jnp.asarray((0.05 * rng.standard_normal(s.shape)).astype(s.dtype))
+        return jnp.zeros(s.shape, s.dtype)
+
+    return jax.tree.map(fill, shapes)
+
+
+def test_categorical_cnn_policy_shapes_and_dtypes():
+    agent = lppo.make(SMALL, N_ACT, _pixel_config(lppo))
+    state = _random_state(agent)
     p = state.params["policy"]
     assert [c["w"].shape for c in p["trunk"]["conv"]] == [
         (8, 8, 4, 32),
@@ -171,8 +186,7 @@ def test_categorical_cnn_policy_shapes_and_dtypes(pixel_lppo):
     np.testing.assert_allclose(
         np.asarray(ex["log_prob"]), logits[np.arange(n), np.asarray(a)] - lse, atol=1e-5
     )
-    # the initial policy is near uniform (logits gain 0.01) but not exactly
-    assert np.all(np.abs(logits) < 0.5) and np.any(logits != 0.0)
+    assert len(set(np.round(logits[0], 6))) > 1  # logits depend on the parameters
 
 
 def _check_update(state, new, metrics, parts):
@@ -193,11 +207,12 @@ def _check_update(state, new, metrics, parts):
 @pytest.mark.heavy
 def test_lppo_update_step_on_pixels(pixel_lppo):
     """One jitted LPPO update on the Nature CNN (PPO's loss, value and Lyapunov heads on
-    the shared trunk). Heavy: its XLA compile alone is about 8.5 s of CPU time on the
-    2-core development machine (2026-12-16), which with the init would take the default
-    set of this file past its 20 s share of CI; the categorical PPO loss itself is
-    checked by hand in the default set above."""
+    the shared trunk). Heavy: the update's XLA compile is about 8.5 s of CPU time on the
+    2-core development machine (2026-12-16; 18 s wall there under load), beyond this
+    file's share of the CI budget; log-probs and entropy are checked by hand above."""
     _, agent, state = pixel_lppo
+    logits = common.dist_apply(state.params["policy"], jnp.zeros(SMALL), _pixel_config())
+    assert np.all(np.abs(np.asarray(logits["logits"])) < 0.5)  # logits gain 0.01: near uniform
     tr = _rollout(1)
     _, _, new, metrics = jax.jit(lambda s, t: _act_and_update(agent, s, t, SMALL))(state, tr)
     _check_update(state, new, metrics, ("policy", "value", "lyapunov"))
