@@ -14,7 +14,8 @@ ready above 256 (notes §1.4; LDDPG takes LSAC's edge rule); LSAC, LDDPG and SSA
 env steps per iteration, 10 envs x 1000 steps (notes §1.8). On costly envs (MJX tasks,
 ``brax:`` envs) the off-policy loop collects with 20 envs and the on-policy loop with 32
 envs x 64 steps per seed (:mod:`lyajax.train.defaults`, which says why), unless the table
-fixes those fields itself.
+fixes those fields itself; on pixel envs (``pong``, ``pong-safe``) the on-policy loop is the
+original code's Atari loop, 8 envs x 128 steps (:data:`lyajax.train.defaults.ATARI_LOOP`).
 """
 
 from __future__ import annotations
@@ -83,12 +84,14 @@ def module(name: str) -> ModuleType:
     return importlib.import_module(_MODULES[name])
 
 
-def loop_config(name: str, env_name: str, *, costly: bool = False):
+def loop_config(name: str, env_name: str, *, costly: bool = False, pixels: bool = False):
     """The loop config that trains ``name`` on ``env_name`` by default (module docstring).
 
     ``costly``: the env is an MJX task or a brax env (the caller knows; ``lyajax`` does not
     import ``envs_jax``), which adds parallel envs per seed (:mod:`lyajax.train.defaults`).
+    ``pixels``: a pixel env (``pong``, ``pong-safe``): the on-policy loop is the Atari one.
     """
     family = module(name).FAMILY
     fields = {k: v(env_name) if callable(v) else v for k, v in LOOP_DEFAULTS[name].items()}
-    return _LOOPS[family](costly, **fields)
+    extra = {"pixels": True} if pixels and family == "on_policy" else {}
+    return _LOOPS[family](costly, **extra, **fields)

@@ -52,18 +52,23 @@ def _trainer_factory(family: str):
     return importlib.import_module(f"lyajax.train.{family}").make_train
 
 
+#: Pixel envs, whose on-policy loop default is the Atari one (``lyajax.train.defaults``).
+PIXEL_ENVS = ("pong", "pong-safe")
+
+
 def _default_configs(algo: str, mod: Any, env_name: str) -> dict:
     """Config sections ``{"agent": ..., "train": ...}`` of an algorithm on an env.
 
     ``agent`` is ``mod.default_config(env_name)`` (thesis tables); ``train`` is the
     algorithm's loop config, :func:`lyajax.algos.loop_config`, with parallel envs per seed
-    on the costly envs (the MJX tasks and brax envs).
+    on the costly envs (the MJX tasks and brax envs) and the Atari loop on pixel envs.
     """
     from envs_jax.mjx import NAMES as MJX_NAMES
     from lyajax import algos
 
     costly = env_name in MJX_NAMES or env_name.startswith("brax:")
-    train = algos.loop_config(algo, env_name, costly=costly)
+    pixels = env_name in PIXEL_ENVS
+    train = algos.loop_config(algo, env_name, costly=costly, pixels=pixels)
     return {"agent": mod.default_config(env_name), "train": train}
 
 

@@ -26,6 +26,12 @@ env part is ~64 steps against 320 SGD steps (about 93 % of the N = 64, T = 32 ra
 ~5x the single env on an H200, December 2026), and GAE's bootstrap at the unroll cut
 weighs (gamma lambda)^T = 0.02 at the fragment's start instead of 0.14 at T = 32.
 
+Pixel envs (``pong``, ``pong-safe``; :data:`ATARI_LOOP`): the original code's Atari loop
+(notes §1.6: 128 steps per env and update, as many envs as CPUs, 2e7 env steps) with 8
+envs, so 1024 transitions per update; 2e7 env steps per seed (thesis §5-1-5) and an
+evaluation of 8 episodes every 409 600 env steps (400 updates). Fields set by the table or
+the user win.
+
 The thesis-exact loop is one option away: ``--set num_envs=1`` (off-policy) or
 ``--set num_envs=1 --set unroll_length=2048`` (on-policy).
 """
@@ -42,6 +48,11 @@ OFF_POLICY_ENVS = 20
 #: Parallel envs per seed and unroll length of the on-policy loop on costly envs.
 ON_POLICY_ENVS = 32
 ON_POLICY_UNROLL = 64
+#: The on-policy loop on pixel envs (module docstring).
+ATARI_LOOP = {
+    "num_envs": 8, "unroll_length": 128, "total_steps": 20_000_000,
+    "eval_every": 409_600, "eval_episodes": 8,
+}  # fmt: skip
 
 
 def off_policy_config(costly: bool, **fields: Any) -> OffPolicyConfig:
@@ -52,7 +63,8 @@ def off_policy_config(costly: bool, **fields: Any) -> OffPolicyConfig:
     return OffPolicyConfig(**(base | fields))
 
 
-def on_policy_config(costly: bool, **fields: Any) -> OnPolicyConfig:
-    """An ``OnPolicyConfig`` with ``fields``, plus N envs x T steps if ``costly``."""
+def on_policy_config(costly: bool, pixels: bool = False, **fields: Any) -> OnPolicyConfig:
+    """An ``OnPolicyConfig`` with ``fields``, plus N envs x T steps if ``costly``, or the
+    Atari loop :data:`ATARI_LOOP` if ``pixels`` (a pixel env such as ``pong``)."""
     base = {"num_envs": ON_POLICY_ENVS, "unroll_length": ON_POLICY_UNROLL} if costly else {}
-    return OnPolicyConfig(**(base | fields))
+    return OnPolicyConfig(**(base | (ATARI_LOOP if pixels else {}) | fields))

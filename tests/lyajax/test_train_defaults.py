@@ -80,3 +80,20 @@ def test_loop_defaults_keep_each_algorithms_own_fields():
     assert 2048 % ppo.default_config("halfcheetah-safe").num_minibatches == 0
     tc = algos.loop_config("lsac", "ant-safe", costly=True)
     assert dataclasses.replace(tc, num_envs=1).num_envs == 1
+
+
+@pytest.mark.parametrize(
+    "algo,env", [("ppo", "pong"), ("lppo", "pong-safe"), ("sppo", "pong-safe")]
+)
+def test_the_command_line_gives_pixel_envs_the_atari_loop(algo, env):
+    tc = cli._default_configs(algo, algos.module(algo), env)["train"]
+    assert (tc.num_envs, tc.unroll_length, tc.total_steps) == (8, 128, 20_000_000)
+    assert (tc.eval_every, tc.eval_episodes) == (409_600, 8)
+    # classic envs keep the single env
+    assert cli._default_configs(algo, algos.module(algo), "cartpole-safe")["train"].num_envs == 1
+
+
+def test_the_atari_loop_gives_way_to_explicit_fields():
+    tc = algos.loop_config("ppo", "pong", pixels=True)
+    assert tc.steps_per_iteration == 8 * 128
+    assert algos.loop_config("cpo", "pong", pixels=True).num_envs == 10  # CPO's own table
