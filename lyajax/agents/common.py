@@ -37,9 +37,11 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import distributions as D
+from lyajax import metrics as M
 from lyajax import nets, optim
 from lyajax.hparams import Traced, owner, traced
 from lyajax.losses import lagrangian as LG
+from lyajax.types import Agent
 from lyajax.validation import check_choice, check_range, check_widths
 
 LYAPUNOV_HEADS = ("sum_of_squares", "linear")
@@ -184,6 +186,33 @@ def params_of(params_cls: type, st: Any) -> Any:
     """``params_cls`` (an agent's NamedTuple of differentiated parts) filled from the
     same-named fields of the state ``st``."""
     return params_cls(**{name: getattr(st, name) for name in params_cls._fields})
+
+
+def params_getter(params_cls: type):
+    """``params_of(st)``: the ``params_cls`` of a state (what the agent's ``losses``
+    differentiates), by :func:`params_of`."""
+
+    def get(st: Any) -> Any:
+        return params_of(params_cls, st)
+
+    get.__doc__ = f"The :class:`{params_cls.__name__}` of a state (what ``losses`` differentiates)."
+    return get
+
+
+def state_type(name: str, networks: str, logs: str) -> type:
+    """The NamedTuple ``name`` of a SAC-family agent state (fields space separated).
+
+    Fields, in this order: the ``networks``, their ``target_<name>`` copies, the scalar
+    ``logs`` (log alpha, log lambda), the Adam state of each network and log
+    (``opt_<name>`` or :data:`OPT_FIELDS`), then ``hparams``: the layout of
+    :func:`fresh_networks`, :func:`fresh_log_alpha_lagrange` and :func:`adam_steps`.
+    """
+    nets_, logs_ = networks.split(), logs.split()
+    opts = [OPT_FIELDS.get(n, f"opt_{n}") for n in nets_ + logs_]
+    fields = [*nets_, *(f"target_{n}" for n in nets_), *logs_, *opts, "hparams"]
+    cls = NamedTuple(name, [(f, Any) for f in fields])
+    cls.__doc__ = f"State of the agent: {', '.join(cls._fields)}."
+    return cls
 
 
 def polyak_targets(st, tau: jax.Array, **online) -> dict:
@@ -344,3 +373,50 @@ def lagrange_step(tx, opt_state, log_lagrange, grad, hp: Any, lr_scale, decay: b
     lr = hp.lr_lagrange * (lr_scale if decay else 1.0)
     log_lag, opt_state = optim.apply(tx, opt_state, log_lagrange, grad, lr)
     return LG.project_log_multiplier(log_lag, hp.lagrange_min, hp.lagrange_max), opt_state
+
+
+def lyapunov_actor_metrics(pi_loss, lag_loss, t_loss, delta, lam, alpha, alpha3, logp) -> dict:
+    """The metrics of the actor, multiplier and temperature of LAC and LSAC: the three
+    losses, the decrease condition Delta, lambda, alpha, alpha3 and the entropy estimate."""
+    return {
+        M.ACTOR_LOSS: pi_loss,
+        M.LAGRANGE_LOSS: lag_loss,
+        M.ALPHA_LOSS: t_loss,
+        M.LYAPUNOV_DELTA: delta,
+        M.LAGRANGE_MULTIPLIER: lam,
+        M.ALPHA: alpha,
+        M.ALPHA3: alpha3,
+        M.ENTROPY: -jnp.mean(logp),
+    }
+
+
+# --- the agent of a SAC-family module ---------------------------------------------------
+
+
+def sac_family_agent(
+    cfg: Any, obs_size: int, action_size: int, init_state, losses, params_of, apply_grads
+) -> Agent:
+    """The :class:`~lyajax.types.Agent` of a SAC-family module (conventions:
+    :mod:`lyajax.train.off_policy`); one Adam ``tx`` moves every part.
+
+    - ``init(key, hparams=None)``: ``init_state(key, obs_size, action_size, cfg, hp, tx)``
+      with ``hp`` the given hparams or ``cfg.hparams(action_size)``.
+    - ``update(key, st, batch, lr_scale=1.0)``: one gradient of
+      ``losses(cfg, params, st, key, batch)`` at ``params_of(st)``, then
+      ``apply_grads(cfg, tx, st, grads, lr_scale, batch) -> (state, extra)``; the metrics
+      are the losses' aux with ``extra``.
+    - ``act``: :func:`make_act` of ``cfg.activation``.
+    """
+    tx = optim.adam()
+
+    def init(key, hparams=None):
+        hp = cfg.hparams(action_size) if hparams is None else hparams
+        return init_state(key, obs_size, action_size, cfg, hp, tx)
+
+    def update(key, st, batch, lr_scale=1.0):
+        loss_fn = lambda p: losses(cfg, p, st, key, batch)
+        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
+        st, extra = apply_grads(cfg, tx, st, grads, lr_scale, batch)
+        return st, aux | extra
+
+    return Agent(init=init, act=make_act(cfg.activation), update=update)

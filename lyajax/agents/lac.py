@@ -27,13 +27,12 @@ alpha0 = 1 (GLC code; HAN uses 2); a' for the value target from the target actor
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim, reduction
+from lyajax import reduction
 from lyajax.agents import common as C
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
@@ -126,26 +125,11 @@ def default_config(env_name: str, *, lyapunov: str = "value", source: str = "the
     return Config(**kw)
 
 
-class LACState(NamedTuple):
-    actor: Any
-    lyapunov: Any
-    target_actor: Any
-    target_lyapunov: Any
-    log_alpha: jax.Array
-    log_lagrange: jax.Array
-    opt_actor: Any
-    opt_lyapunov: Any
-    opt_alpha: Any
-    opt_lagrange: Any
-    hparams: Hparams
+LACState = C.state_type("LACState", "actor lyapunov", "log_alpha log_lagrange")
 
 
-def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=None) -> LACState:
-    """Fresh LAC state: actor and L_c, target copies, log alpha0 / log lambda0, Adam states.
-
-    ``hparams`` defaults to ``cfg.hparams(action_size)``.
-    """
-    hp = cfg.hparams(action_size) if hparams is None else hparams
+def init_state(key, obs_size: int, action_size: int, cfg: Config, hp, tx) -> LACState:
+    """Fresh LAC state: actor and L_c, target copies, log alpha0 / log lambda0, Adam states."""
     k_a, k_l = jax.random.split(key)
     actor = C.actor_init(k_a, obs_size, action_size, cfg.actor_hidden)
     lyap = C.lyapunov_init(
@@ -160,11 +144,7 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
 
 #: The differentiated parts, in :func:`losses` and in its gradients.
 LACParams = C.params_type("LACParams", "actor lyapunov log_alpha log_lagrange")
-
-
-def params_of(st: LACState) -> LACParams:
-    """The :class:`LACParams` of a state (what :func:`losses` differentiates)."""
-    return C.params_of(LACParams, st)
+params_of = C.params_getter(LACParams)
 
 
 def critic_target(cfg: Config, st: LACState, key, tr, horizon_cost) -> jax.Array:
@@ -185,16 +165,10 @@ def critic_target(cfg: Config, st: LACState, key, tr, horizon_cost) -> jax.Array
 def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
     """Sum of the LAC losses and the metrics (module docstring); pure, for tests too.
 
-    Args:
-        cfg: the config (static choices).
-        params: :class:`LACParams`, differentiated.
-        st: the agent state (targets, hparams).
-        key: PRNG key.
-        batch: ``main`` ``[B]`` transitions and ``horizon_cost`` ``[B]`` (or ``None``).
-
-    Returns:
-        ``(total, aux)``: each loss reaches only its own parameters (explicit
-        stop-gradients), so the gradient of the sum holds each part's own gradient.
+    ``params`` (:class:`LACParams`) are differentiated, ``st`` gives the targets and
+    hparams; ``batch`` holds the ``main`` ``[B]`` transitions and ``horizon_cost`` ``[B]``
+    (or ``None``). Returns ``(total, aux)``: each loss reaches only its own parameters
+    (explicit stop-gradients), so the gradient of the sum holds each part's own gradient.
     """
     actor, lyap = params.actor, params.lyapunov
     log_alpha, log_lag = params.log_alpha, params.log_lagrange
@@ -216,29 +190,18 @@ def losses(cfg: Config, params, st: LACState, key, batch: OffPolicyBatch):
     t_loss = LG.temperature_loss(log_alpha, logp, hp.target_entropy)
     aux = {
         M.LYAPUNOV_LOSS: l_loss,
-        M.ACTOR_LOSS: pi_loss,
-        M.LAGRANGE_LOSS: lag_loss,
-        M.ALPHA_LOSS: t_loss,
-        M.LYAPUNOV_DELTA: delta,
-        M.LAGRANGE_MULTIPLIER: lam,
-        M.ALPHA: alpha,
-        M.ALPHA3: hp.alpha3,
-        M.ENTROPY: -jnp.mean(logp),
+        **C.lyapunov_actor_metrics(pi_loss, lag_loss, t_loss, delta, lam, alpha, hp.alpha3, logp),
     }
     return l_loss + pi_loss + lag_loss + t_loss, aux
 
 
 def apply_grads(
-    tx,
-    st: LACState,
-    grads: LACParams,
-    lr_scale,
-    decay_lagrange_lr: bool,
-    group_lasso: tuple[float, ...] = (0.0, 0.0),
+    cfg: Config, tx, st: LACState, grads: LACParams, lr_scale, batch=None
 ) -> tuple[LACState, dict]:
-    """One Adam step of every part (lambda's lr decayed only if ``decay_lagrange_lr``),
-    the group-lasso proximal step of the actor (nothing at ``(0, 0)``), the projection of
-    log lambda, then Polyak targets of actor and L_c (Algorithm 2).
+    """One Adam step of every part (lambda's lr decayed only if ``cfg.decay_lagrange_lr``),
+    the group-lasso proximal step of the actor (``cfg.group_lasso``; nothing at
+    ``(0, 0)``), the projection of log lambda, then Polyak targets of actor and L_c
+    (Algorithm 2).
 
     Returns:
         ``(state, metrics)``: the compression metrics of :mod:`lyajax.reduction` when the
@@ -249,10 +212,11 @@ def apply_grads(
         tx, st, grads, lr_scale, actor=hp.lr_actor, lyapunov=hp.lr_lyapunov, log_alpha=hp.lr_alpha
     )
     new["actor"], extra = reduction.actor_group_lasso(
-        new["actor"], group_lasso, hp.lr_actor * lr_scale, {}
+        new["actor"], cfg.group_lasso, hp.lr_actor * lr_scale, {}
     )
+    decay = cfg.decay_lagrange_lr
     log_lag, opt_m = C.lagrange_step(
-        tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay_lagrange_lr
+        tx, st.opt_lagrange, st.log_lagrange, grads.log_lagrange, hp, lr_scale, decay
     )
     targets = C.polyak_targets(st, hp.tau, actor=new["actor"], lyapunov=new["lyapunov"])
     return st._replace(**new, **targets, log_lagrange=log_lag, opt_lagrange=opt_m), extra
@@ -260,16 +224,6 @@ def apply_grads(
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the LAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg = config
-    tx = optim.adam()
-
-    def init(key, hparams: Hparams | None = None) -> LACState:
-        return init_state(key, obs_size, action_size, cfg, tx, hparams)
-
-    def update(key, st: LACState, batch: OffPolicyBatch, lr_scale=1.0):
-        loss_fn = lambda p: losses(cfg, p, st, key, batch)
-        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
-        st, extra = apply_grads(tx, st, grads, lr_scale, cfg.decay_lagrange_lr, cfg.group_lasso)
-        return st, aux | extra
-
-    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
+    return C.sac_family_agent(
+        config, obs_size, action_size, init_state, losses, params_of, apply_grads
+    )

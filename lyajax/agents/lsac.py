@@ -46,13 +46,12 @@ Choices (thesis default vs code, DESIGN.md §2):
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
+import functools
 
 import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
@@ -139,26 +138,13 @@ def default_config(env_name: str, *, source: str = "thesis") -> Config:
     return Config(lyapunov=kind, target_entropy=ent, alpha3=alpha3)
 
 
-class SafeSACState(NamedTuple):
-    """State of LSAC and SSAC. ``safety_critic`` is L_c (LSAC) or Q_c (SSAC)."""
-
-    actor: Any
-    critic: Any
-    safety_critic: Any
-    target_actor: Any
-    target_critic: Any
-    target_safety_critic: Any
-    log_alpha: jax.Array
-    log_lagrange: jax.Array
-    opt_actor: Any
-    opt_critic: Any
-    opt_safety: Any
-    opt_alpha: Any
-    opt_lagrange: Any
-    hparams: Any
+#: State of LSAC and SSAC. ``safety_critic`` is L_c (LSAC) or Q_c (SSAC).
+SafeSACState = C.state_type("SafeSACState", "actor critic safety_critic", "log_alpha log_lagrange")
 
 
-def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int) -> SafeSACState:
+def init_state(
+    key, obs_size, action_size, cfg, hp, tx, *, head: str, features: int
+) -> SafeSACState:
     """Fresh LSAC/SSAC state (shared): networks, targets = copies, log alpha/lambda.
 
     The safety critic has the output ``head`` with ``features`` squared units
@@ -180,11 +166,7 @@ def init_state(key, obs_size, action_size, cfg, hp, tx, head: str, features: int
 
 #: The differentiated parts, in :func:`losses` and in its gradients.
 SafeSACParams = C.params_type("SafeSACParams", "actor critic safety_critic log_alpha log_lagrange")
-
-
-def params_of(st: SafeSACState) -> SafeSACParams:
-    """The :class:`SafeSACParams` of a state (what :func:`losses` differentiates)."""
-    return C.params_of(SafeSACParams, st)
+params_of = C.params_getter(SafeSACParams)
 
 
 def reward_sac_terms(cfg, params: SafeSACParams, st: SafeSACState, key, tr, a_next, logp_next):
@@ -251,14 +233,7 @@ def losses(cfg: Config, params, st: SafeSACState, key, batch: OffPolicyBatch):
     aux = {
         M.CRITIC_LOSS: q_loss,
         M.LYAPUNOV_LOSS: l_loss,
-        M.ACTOR_LOSS: pi_loss,
-        M.LAGRANGE_LOSS: lag_loss,
-        M.ALPHA_LOSS: t_loss,
-        M.LYAPUNOV_DELTA: delta,
-        M.LAGRANGE_MULTIPLIER: lam,
-        M.ALPHA: alpha,
-        M.ALPHA3: hp.alpha3,
-        M.ENTROPY: -jnp.mean(logp),
+        **C.lyapunov_actor_metrics(pi_loss, lag_loss, t_loss, delta, lam, alpha, hp.alpha3, logp),
     }
     return q_loss + l_loss + pi_loss + lag_loss + t_loss, aux
 
@@ -285,18 +260,10 @@ def apply_grads(
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the LSAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg = config
-    tx = optim.adam()
+    init = functools.partial(init_state, head=config.head, features=config.lyapunov_features)
 
-    def init(key, hparams: Hparams | None = None) -> SafeSACState:
-        hp = cfg.hparams(action_size) if hparams is None else hparams
-        features = cfg.lyapunov_features
-        return init_state(key, obs_size, action_size, cfg, hp, tx, cfg.head, features)
-
-    def update(key, st: SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
-        loss_fn = lambda p: losses(cfg, p, st, key, batch)
-        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
+    def apply(cfg, tx, st, grads, lr_scale, batch):
         lr_safety, decay = st.hparams.lr_lyapunov, cfg.decay_lagrange_lr
-        return apply_grads(tx, st, grads, lr_scale, lr_safety, decay, batch.edge_ready), aux
+        return apply_grads(tx, st, grads, lr_scale, lr_safety, decay, batch.edge_ready), {}
 
-    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
+    return C.sac_family_agent(config, obs_size, action_size, init, losses, params_of, apply)

@@ -22,13 +22,11 @@ lr_c 3e-4, gamma 0.995).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.hparams import hparams_type, traced
 from lyajax.losses import lagrangian as LG
@@ -86,24 +84,11 @@ def default_config(env_name: str, *, source: str = "thesis", objective: str | No
     return Config(objective=obj, target_entropy=ent)
 
 
-class SACState(NamedTuple):
-    actor: Any
-    critic: Any
-    target_actor: Any
-    target_critic: Any
-    log_alpha: jax.Array
-    opt_actor: Any
-    opt_critic: Any
-    opt_alpha: Any
-    hparams: Hparams
+SACState = C.state_type("SACState", "actor critic", "log_alpha")
 
 
-def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=None) -> SACState:
-    """Fresh SAC state: actor, twin Q, target copies, log alpha0, Adam states.
-
-    ``hparams`` defaults to ``cfg.hparams(action_size)``.
-    """
-    hp = cfg.hparams(action_size) if hparams is None else hparams
+def init_state(key, obs_size: int, action_size: int, cfg: Config, hp, tx) -> SACState:
+    """Fresh SAC state: actor, twin Q, target copies, log alpha0, Adam states."""
     k_a, k_q = jax.random.split(key)
     actor = C.actor_init(k_a, obs_size, action_size, cfg.hidden)
     critic = C.q_init(k_q, obs_size, action_size, cfg.hidden)
@@ -118,26 +103,16 @@ def init_state(key, obs_size: int, action_size: int, cfg: Config, tx, hparams=No
 
 #: The differentiated parts, in :func:`losses` and in its gradients.
 SACParams = C.params_type("SACParams", "actor critic log_alpha")
-
-
-def params_of(st: SACState) -> SACParams:
-    """The :class:`SACParams` of a state (what :func:`losses` differentiates)."""
-    return C.params_of(SACParams, st)
+params_of = C.params_getter(SACParams)
 
 
 def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
     """Sum of the SAC losses and the metrics (module docstring); pure, for tests too.
 
-    Args:
-        cfg: the config (static choices).
-        params: :class:`SACParams`, differentiated.
-        st: the agent state (targets, hparams).
-        key: PRNG key.
-        batch: only ``batch.main`` ``[B]`` is used.
-
-    Returns:
-        ``(total, aux)``: the three losses touch disjoint parameters (stop-gradients
-        inside), so one gradient of their sum gives each its own gradient.
+    ``params`` (:class:`SACParams`) are differentiated, ``st`` gives the targets and
+    hparams, and only ``batch.main`` ``[B]`` is used. Returns ``(total, aux)``: the three
+    losses touch disjoint parameters (stop-gradients inside), so one gradient of their sum
+    gives each its own gradient.
     """
     actor, critic, log_alpha = params.actor, params.critic, params.log_alpha
     hp, tr, act_fn = st.hparams, batch.main, cfg.activation
@@ -169,27 +144,20 @@ def losses(cfg: Config, params, st: SACState, key, batch: OffPolicyBatch):
     return q_loss + pi_loss + t_loss, aux
 
 
-def apply_grads(tx, st: SACState, grads: SACParams, lr_scale) -> SACState:
-    """One Adam step of actor, critics and log alpha, then Polyak targets (tau)."""
+def apply_grads(cfg: Config, tx, st: SACState, grads: SACParams, lr_scale, batch=None):
+    """One Adam step of actor, critics and log alpha, then Polyak targets (tau).
+
+    Returns ``(state, {})`` (:func:`lyajax.agents.common.sac_family_agent`)."""
     hp = st.hparams
     new = C.adam_steps(
         tx, st, grads, lr_scale, actor=hp.lr_actor, critic=hp.lr_critic, log_alpha=hp.lr_alpha
     )
     targets = C.polyak_targets(st, hp.tau, actor=new["actor"], critic=new["critic"])
-    return st._replace(**new, **targets)
+    return st._replace(**new, **targets), {}
 
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the SAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg = config
-    tx = optim.adam()
-
-    def init(key, hparams: Hparams | None = None) -> SACState:
-        return init_state(key, obs_size, action_size, cfg, tx, hparams)
-
-    def update(key, st: SACState, batch: OffPolicyBatch, lr_scale=1.0):
-        loss_fn = lambda p: losses(cfg, p, st, key, batch)
-        grads, aux = jax.grad(loss_fn, has_aux=True)(params_of(st))
-        return apply_grads(tx, st, grads, lr_scale), aux
-
-    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
+    return C.sac_family_agent(
+        config, obs_size, action_size, init_state, losses, params_of, apply_grads
+    )

@@ -30,12 +30,12 @@ Choices (thesis default vs code, DESIGN.md §2):
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
 from lyajax.agents import common as C
 from lyajax.agents import lsac as LS
 from lyajax.hparams import hparams_type, traced
@@ -149,17 +149,10 @@ def losses(cfg: Config, params, st: LS.SafeSACState, key, batch: OffPolicyBatch)
 
 def make(obs_size: int, action_size: int, config: Config) -> Agent:
     """Build the SSAC agent (conventions: :mod:`lyajax.train.off_policy`)."""
-    cfg = config
-    tx = optim.adam()
+    init = functools.partial(LS.init_state, head="linear", features=1)
 
-    def init(key, hparams: Hparams | None = None) -> LS.SafeSACState:
-        hp = cfg.hparams(action_size) if hparams is None else hparams
-        return LS.init_state(key, obs_size, action_size, cfg, hp, tx, "linear", 1)
-
-    def update(key, st: LS.SafeSACState, batch: OffPolicyBatch, lr_scale=1.0):
-        loss_fn = lambda p: losses(cfg, p, st, key, batch)
-        grads, aux = jax.grad(loss_fn, has_aux=True)(LS.params_of(st))
+    def apply(cfg, tx, st, grads, lr_scale, batch):
         lr_safety, decay, ready = st.hparams.lr_safety, cfg.decay_lagrange_lr, jnp.ones((), bool)
-        return LS.apply_grads(tx, st, grads, lr_scale, lr_safety, decay, ready), aux
+        return LS.apply_grads(tx, st, grads, lr_scale, lr_safety, decay, ready), {}
 
-    return Agent(init=init, act=C.make_act(cfg.activation), update=update)
+    return C.sac_family_agent(config, obs_size, action_size, init, losses, LS.params_of, apply)
