@@ -367,20 +367,39 @@ def cpo_constraint(config: Config):
     return constraint
 
 
-def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
-    """Build the CPO agent (``init(key, hparams=None)``, ``act``, ``update``)."""
-    config = config or Config()
+def trust_region_agent(
+    obs_size: int, action_size: int, config: Config, constraint: Callable, fresh_duals, next_duals
+) -> Agent:
+    """The :class:`~lyajax.types.Agent` of a trust-region agent (CPO, LCPO), one Adam ``tx``.
+
+    ``init(key, hparams=None)``: :func:`init_state` with ``hparams`` or ``config.hparams()``
+    and the duals ``fresh_duals()``. ``update(key, state, rollout, lr_scale=1.0)``:
+    :func:`trust_region_update` with ``constraint``, then the duals and metrics
+    ``next_duals(state, rollout, metrics) -> (duals, metrics)`` (``state`` the one before).
+    """
     tx = optim.adam()
-    constraint = cpo_constraint(config)
 
     def init(key, hparams=None):
         hp = config.hparams() if hparams is None else hparams
-        duals = {"lagrange_multiplier": jnp.zeros((), jnp.float32)}
-        return init_state(key, obs_size, action_size, config, hp, duals, tx)
+        return init_state(key, obs_size, action_size, config, hp, fresh_duals(), tx)
 
     def update(key, state, rollout: Rollout, lr_scale=1.0):
-        state, metrics = trust_region_update(key, state, rollout, lr_scale, config, constraint, tx)
-        state = state._replace(duals={"lagrange_multiplier": metrics[M.LAGRANGE_MULTIPLIER]})
-        return state, metrics
+        new, metrics = trust_region_update(key, state, rollout, lr_scale, config, constraint, tx)
+        duals, metrics = next_duals(state, rollout, metrics)
+        return new._replace(duals=duals), metrics
 
     return Agent(init=init, act=make_act(config), update=update)
+
+
+def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
+    """Build the CPO agent (``init(key, hparams=None)``, ``act``, ``update``)."""
+    config = config or Config()
+
+    def fresh_duals():
+        return {"lagrange_multiplier": jnp.zeros((), jnp.float32)}
+
+    def next_duals(state, rollout, metrics):
+        return {"lagrange_multiplier": metrics[M.LAGRANGE_MULTIPLIER]}, metrics
+
+    constraint = cpo_constraint(config)
+    return trust_region_agent(obs_size, action_size, config, constraint, fresh_duals, next_duals)

@@ -41,7 +41,6 @@ import jax
 import jax.numpy as jnp
 
 from lyajax import metrics as M
-from lyajax import optim
 from lyajax.agents import cpo
 from lyajax.hparams import hparams_type, owner, static, traced
 from lyajax.losses import lyapunov as LY
@@ -138,21 +137,14 @@ def lyapunov_constraint(config: Config):
 def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent:
     """Build the LCPO agent (``init(key, hparams=None)``, ``act``, ``update``)."""
     config = config or Config()
-    tx = optim.adam()
-    constraint = lyapunov_constraint(config)
 
-    def init(key, hparams=None):
-        hp = config.hparams() if hparams is None else hparams
-        duals = {
+    def fresh_duals():
+        return {
             "lagrange_multiplier": jnp.zeros((), jnp.float32),
             "alpha3": jnp.float32(config.alpha3_init),
         }
-        return cpo.init_state(key, obs_size, action_size, config, hp, duals, tx)
 
-    def update(key, state, rollout: Rollout, lr_scale=1.0):
-        new, metrics = cpo.trust_region_update(
-            key, state, rollout, lr_scale, config, constraint, tx
-        )
+    def next_duals(state, rollout, metrics):
         trs = rollout.transitions
         if config.alpha3_rule == "thesis":
             seen = jnp.sum(trs.safety_cost) > 0
@@ -160,7 +152,9 @@ def make(obs_size: int, action_size: int, config: Config | None = None) -> Agent
             seen = unfinished_path_cost(trs.safety_cost, jnp.maximum(trs.terminated, trs.truncated))
         alpha3 = LY.alpha3_thesis(state.duals["alpha3"], seen, state.hparams.alpha3_max)
         metrics[M.LYAPUNOV_LOSS] = metrics.pop("train/safety_value_loss")
-        duals = {"lagrange_multiplier": metrics[M.LAGRANGE_MULTIPLIER], "alpha3": alpha3}
-        return new._replace(duals=duals), metrics
+        return {"lagrange_multiplier": metrics[M.LAGRANGE_MULTIPLIER], "alpha3": alpha3}, metrics
 
-    return Agent(init=init, act=cpo.make_act(config), update=update)
+    constraint = lyapunov_constraint(config)
+    return cpo.trust_region_agent(
+        obs_size, action_size, config, constraint, fresh_duals, next_duals
+    )
