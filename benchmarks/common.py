@@ -18,6 +18,7 @@ import os
 import platform
 import re
 import statistics
+import sys
 import time
 from collections.abc import Callable, Sequence
 from importlib import metadata
@@ -124,6 +125,17 @@ def write_json(path: str | os.PathLike, record: dict[str, Any]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2, sort_keys=False, default=str) + "\n")
     return path
+
+
+def finish(out: str | os.PathLike, record: dict[str, Any], markdown: str) -> dict[str, Any]:
+    """The end of a benchmark's ``main``: ``markdown`` (its table) stored in ``record``
+    under ``"markdown"``, the JSON written to ``out``, the table printed and the path told
+    on stderr. Returns ``record``."""
+    record["markdown"] = markdown
+    write_json(out, record)
+    print(record["markdown"])
+    print(f"wrote {out}", file=sys.stderr)
+    return record
 
 
 def format_number(x: Any) -> str:

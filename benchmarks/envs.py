@@ -31,6 +31,7 @@ import envs_jax
 from benchmarks.common import (
     device_tag,
     environment_record,
+    finish,
     markdown_table,
     parse_int_list,
     time_compiled,
@@ -73,15 +74,29 @@ def make_program(env: Any, params: Any, batch: int, steps: int):
     return run
 
 
-def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict[str, Any]:
-    """Time one (env, batch) cell; returns its JSON row."""
+def time_env(name: str, batch: int, steps: int, repeats: int) -> dict[str, Any]:
+    """:func:`benchmarks.common.time_compiled` of :func:`make_program` for ``batch`` envs
+    ``name`` from fresh resets, each call continuing from the previous call's states."""
     env, params = envs_jax.make(name)
     key = jax.random.key(0)
     states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(key, batch), params)
     run = make_program(env, params, batch, steps)
-    timing = time_compiled(
+    return time_compiled(
         run, (key, states), repeats=repeats, feed=lambda args, out: (out[0], out[1])
     )
+
+
+def add_program_args(parser: argparse.ArgumentParser, batch: str) -> None:
+    """The options of :func:`time_env`: ``--batch`` (default ``batch``), ``--steps``,
+    ``--repeats``."""
+    parser.add_argument("--batch", default=batch, help="comma list of parallel envs")
+    parser.add_argument("--steps", type=int, default=100, help="scan length per call")
+    parser.add_argument("--repeats", type=int, default=5, help="timed calls per cell")
+
+
+def bench_env(name: str, batch: int, steps: int, repeats: int) -> dict[str, Any]:
+    """Time one (env, batch) cell; returns its JSON row."""
+    timing = time_env(name, batch, steps, repeats)
     median = timing["call_s_median"]
     return {
         "env": name,
@@ -113,9 +128,7 @@ def render(rows: list[dict[str, Any]]) -> str:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", default="all", help="'all' (non-MJX envs) or comma list")
-    parser.add_argument("--batch", default="1,1024,65536", help="comma list of parallel envs")
-    parser.add_argument("--steps", type=int, default=100, help="scan length per call")
-    parser.add_argument("--repeats", type=int, default=5, help="timed calls per cell")
+    add_program_args(parser, "1,1024,65536")
     parser.add_argument("--out", default=None, help="JSON path (default results/envs_<dev>)")
     args = parser.parse_args(argv)
     names = classic_names() if args.envs == "all" else args.envs.split(",")
@@ -144,11 +157,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 file=sys.stderr,
                 flush=True,
             )
-    record["markdown"] = render(rows)
-    write_json(out, record)
-    print(record["markdown"])
-    print(f"wrote {out}", file=sys.stderr)
-    return record
+    return finish(out, record, render(rows))
 
 
 if __name__ == "__main__":

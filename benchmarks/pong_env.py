@@ -29,29 +29,21 @@ from typing import Any
 import jax
 import numpy as np
 
-import envs_jax
 from benchmarks.common import (
     device_tag,
     environment_record,
+    finish,
     markdown_table,
     package_version,
     parse_int_list,
-    time_compiled,
     write_json,
 )
-from benchmarks.envs import make_program
+from benchmarks.envs import add_program_args, time_env
 
 
 def bench_jax(name: str, batch: int, steps: int, repeats: int) -> dict[str, Any]:
     """One (env, batch) cell of the JAX env; its JSON row."""
-    env, params = envs_jax.make(name)
-    key = jax.random.key(0)
-    reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
-    states = reset(jax.random.split(key, batch), params)
-    run = make_program(env, params, batch, steps)
-    timing = time_compiled(
-        run, (key, states), repeats=repeats, feed=lambda args, out: (out[0], out[1])
-    )
+    timing = time_env(name, batch, steps, repeats)
     median = timing["call_s_median"]
     return {
         "impl": f"jax:{name}",
@@ -108,9 +100,7 @@ def render(rows: list[dict[str, Any]]) -> str:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="pong-safe", help="pong or pong-safe")
-    parser.add_argument("--batch", default="1,1024,8192", help="comma list of parallel envs")
-    parser.add_argument("--steps", type=int, default=100, help="scan length per call")
-    parser.add_argument("--repeats", type=int, default=5, help="timed calls per cell")
+    add_program_args(parser, "1,1024,8192")
     parser.add_argument("--ale-batch", default="1,64", help="ale_py vector env sizes ('' = none)")
     parser.add_argument("--ale-steps", type=int, default=500, help="timed ale_py vector steps")
     parser.add_argument("--out", default=None, help="JSON path (default results/pong_env_<dev>)")
@@ -147,11 +137,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         rows.append(bench_ale(batch, args.ale_steps, threads))
         write_json(out, record)
         print(f"ale batch {batch}: {rows[-1]['env_steps_per_s']:.4g} steps/s", file=sys.stderr)
-    record["markdown"] = render(rows)
-    write_json(out, record)
-    print(record["markdown"])
-    print(f"wrote {out}", file=sys.stderr)
-    return record
+    return finish(out, record, render(rows))
 
 
 if __name__ == "__main__":

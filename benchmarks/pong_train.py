@@ -30,14 +30,7 @@ from typing import Any
 import jax
 
 import envs_jax  # noqa: F401  (before the first JAX computation: its XLA flags)
-from benchmarks.common import (
-    device_tag,
-    environment_record,
-    markdown_table,
-    parse_int_list,
-    time_compiled,
-    write_json,
-)
+from benchmarks import common
 from lyajax import cli
 
 EVAL_SETS = ("eval_episodes=1", "eval_max_steps=8")
@@ -57,11 +50,11 @@ def bench(algo: str, env: str, envs: int, unroll: int, iters: int, chunks: int, 
     tr = built.trainer
     carry = jax.jit(jax.vmap(tr.init))(jax.random.split(jax.random.key(0), seeds))
     run = jax.vmap(lambda c: tr.run(c, chunks))
-    timing = time_compiled(run, (carry,), repeats=repeats, feed=lambda args, out: (out[0],))
+    timing = common.time_compiled(run, (carry,), repeats=repeats, feed=lambda args, out: (out[0],))
     metrics = timing.pop("out")[1]
     steps = seeds * chunks * tr.steps_per_eval
     return {
-        "impl": "lyajax", "algo": algo, "env": env, "device": device_tag(),
+        "impl": "lyajax", "algo": algo, "env": env, "device": common.device_tag(),
         "seeds": seeds, "envs": envs, "unroll": unroll, "iters_per_chunk": iters,
         "chunks_per_call": chunks, "env_steps_per_call": steps,
         "compile_s": timing["compile_s"], "first_call_s": timing["first_call_s"],
@@ -74,7 +67,7 @@ def bench(algo: str, env: str, envs: int, unroll: int, iters: int, chunks: int, 
 def render(rows: list[dict[str, Any]]) -> str:
     keys = ("algo", "device", "seeds", "envs", "unroll", "env_steps_per_s", "compile_s")
     header = ["algo", "device", "seeds", "envs", "unroll", "env steps/s", "compile s"]
-    return markdown_table([[r[k] for k in keys] for r in rows], header)
+    return common.markdown_table([[r[k] for k in keys] for r in rows], header)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -95,9 +88,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         p.error(f"--algo in ppo, lppo, sppo and --env in pong, pong-safe; got {args}")
     if min(args.unroll, args.iters, args.chunks, args.seeds, args.repeats) < 1:
         p.error("--unroll, --iters, --chunks, --seeds and --repeats must be >= 1")
-    envs = parse_int_list(args.envs, "--envs")
-    out = args.out or f"benchmarks/results/pong_train_{device_tag()}.json"
-    record = {"benchmark": "pong_train", "environment": environment_record(),
+    envs = common.parse_int_list(args.envs, "--envs")
+    out = args.out or f"benchmarks/results/pong_train_{common.device_tag()}.json"
+    record = {"benchmark": "pong_train", "environment": common.environment_record(),
               "config": vars(args) | {"eval_sets": list(EVAL_SETS)}, "results": []}  # fmt: skip
     for algo in algos:
         for n in envs:
@@ -105,13 +98,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 algo, args.env, n, args.unroll, args.iters, args.chunks, args.seeds, args.repeats
             )
             record["results"].append(row)
-            write_json(out, record)  # after every cell: a killed job keeps what it measured
+            common.write_json(out, record)  # after every cell: a killed job keeps what it measured
             print(f"{algo} envs {n}: {row['env_steps_per_s']:.4g} env steps/s", file=sys.stderr)
-    record["markdown"] = render(record["results"])
-    write_json(out, record)
-    print(record["markdown"])
-    print(f"wrote {out}", file=sys.stderr)
-    return record
+    return common.finish(out, record, render(record["results"]))
 
 
 if __name__ == "__main__":
