@@ -172,6 +172,8 @@ def _run_quick(names: list[str], out) -> list[dict]:
     return records
 
 
+@pytest.mark.heavy  # ~110 s of XLA compiles on the 2-core CI box; the report is also
+# checked on stored and synthetic records by the tests above
 def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
     records = _run_quick(["envs", "compile", "mjx-train"], tmp_path)
     by = {r["suite"]: r for r in records}
