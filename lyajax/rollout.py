@@ -14,6 +14,17 @@ import jax.numpy as jnp
 from lyajax.types import Transition
 
 
+def eval_horizon(env: Any) -> int:
+    """Evaluation length of ``env``: ``min(env.max_steps, env.eval_horizon)``.
+
+    An env may declare a shorter ``eval_horizon`` than its ``max_steps`` (``pong``: 27 000
+    agent steps, the ALE's 108 000-frame episode cap, where ``max_steps`` = 10^6 would be a
+    10^6-step evaluation scan); every evaluation (trainers, ``lyajax eval``, rendering)
+    scans this many steps unless told otherwise.
+    """
+    return int(min(env.max_steps, getattr(env, "eval_horizon", env.max_steps)))
+
+
 def env_step(
     env: Any, params: Any, key: jax.Array, state: Any, action: jax.Array, fresh: Any = None
 ):

@@ -29,6 +29,7 @@ from lyajax.evaluation import protocols as P
 from lyajax.evaluation import summary
 from lyajax.evaluation.episodes import evaluate_grid
 from lyajax.evaluation.loading import LoadedRun, load_run
+from lyajax.rollout import eval_horizon
 
 
 def disturbances(args: argparse.Namespace) -> list[tuple[str, dict, P.Disturbance]]:
@@ -60,7 +61,7 @@ def check_env_supports(loaded: LoadedRun, dists: Sequence, impulse_at: int) -> N
         raise ValueError(f"{loaded.env_name}: its params have no 'disturbance' field")
     if perturbed and not hasattr(loaded.env, "disturbance_direction"):
         raise ValueError(f"{loaded.env_name}: no disturbance_direction; cannot be perturbed")
-    horizon = int(loaded.env.max_steps)
+    horizon = eval_horizon(loaded.env)
     if any(d.impulse > 0 and d.impulse_every == 0 for _, _, d in dists) and impulse_at >= horizon:
         raise ValueError(f"--impulse-at {impulse_at}: beyond the episode length {horizon}")
 
@@ -81,7 +82,7 @@ def run_grid(
     keys = jax.vmap(lambda s: jax.random.split(jax.random.fold_in(base, s), episodes))(
         np.asarray(loaded.seeds, np.uint32)
     )
-    horizon = int(loaded.env.max_steps)
+    horizon = eval_horizon(loaded.env)
 
     def program(dist, params, states, keys):
         return evaluate_grid(

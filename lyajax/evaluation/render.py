@@ -23,6 +23,7 @@ import numpy as np
 
 from lyajax.evaluation.episodes import episode_start, perturbed_step
 from lyajax.evaluation.protocols import Condition, stack_conditions
+from lyajax.rollout import eval_horizon
 
 
 def _qpos(sim: Any) -> jax.Array:
@@ -38,7 +39,7 @@ def is_mjx(env: Any) -> bool:
 
 def observations(loaded: Any, condition: Condition, key: jax.Array, deterministic=True):
     """``(obs [T + 1, obs], qpos [T + 1, nq], length)`` of one episode, start state first."""
-    env, horizon = loaded.env, int(loaded.env.max_steps)
+    env, horizon = loaded.env, eval_horizon(loaded.env)
     _, params = stack_conditions([condition], loaded.env_params)
     params = jax.tree.map(lambda x: jnp.asarray(x[0]), params)
     state_0 = jax.tree.map(lambda x: x[0], loaded.states)

@@ -337,7 +337,12 @@ def _chunk(spec: LoopSpec, carry: OffPolicyCarry, _=None):
     if diverged is not None:
         out[M.DIVERGED] = diverged.sum()
     key, evals = loop_parts.evaluate_agent(
-        spec, carry.key, carry.agent, cfg.eval_episodes, spec.env.max_steps, carry.eval_start
+        spec,
+        carry.key,
+        carry.agent,
+        cfg.eval_episodes,
+        rollout.eval_horizon(spec.env),
+        carry.eval_start,
     )
     carry = carry._replace(key=key)
     out.update(evals)

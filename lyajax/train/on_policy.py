@@ -54,6 +54,7 @@ import jax.numpy as jnp
 
 from lyajax import metrics as M
 from lyajax import rollout as rollout_lib
+from lyajax.rollout import eval_horizon
 from lyajax.train import loop_parts
 from lyajax.train.loop_parts import LoopSpec
 from lyajax.types import Agent, Rollout, Trainer
@@ -247,11 +248,6 @@ def _chunk(spec: LoopSpec, carry: OnPolicyCarry, _=None):
     metrics.update(evals)
     metrics[M.ENV_STEPS] = carry.iteration * jnp.int32(cfg.steps_per_iteration)
     return carry._replace(key=key), metrics
-
-
-def eval_horizon(env: Any) -> int:
-    """Default evaluation length: ``min(env.max_steps, env.eval_horizon)`` (module docstring)."""
-    return int(min(env.max_steps, getattr(env, "eval_horizon", env.max_steps)))
 
 
 def check_agent_env(env: Any, agent: Agent, init) -> None:
