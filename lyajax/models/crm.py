@@ -178,10 +178,7 @@ def constraint_distance(
 def class_representation(params: CRMParams, x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(mean, std)`` of the moment-matched Gaussian of the encodings of ``x [N, x]``
     (diagonal: the mixture's per-dimension mean and std), a class's representation."""
-    means, stds = jax.vmap(lambda xi: encode(params, xi))(x)
-    m = jnp.mean(means, 0)
-    var = jnp.mean(stds**2 + means**2, 0) - m**2
-    return m, jnp.sqrt(jnp.maximum(var, 0.0))
+    return weighted_representation(params, x, jnp.ones(x.shape[0]))
 
 
 # ----------------------------------------------------------------------------- as a cost
@@ -271,8 +268,9 @@ def nearest_class_cost(model: CostModel, obs: jax.Array) -> jax.Array:
 def weighted_representation(
     params: CRMParams, x: jax.Array, weights: jax.Array
 ) -> tuple[jax.Array, jax.Array]:
-    """:func:`class_representation` of the rows of ``x [N, x]`` with ``weights [N]`` >= 0
-    (a class given as a mask over one array, so shapes stay static)."""
+    """The moment-matched representation of the rows of ``x [N, x]`` with ``weights [N]``
+    >= 0 (a class given as a mask over one array, so shapes stay static; equal weights:
+    :func:`class_representation`)."""
     w = weights / jnp.maximum(jnp.sum(weights), _TINY)
     means, stds = jax.vmap(lambda xi: encode(params, xi))(x)
     m = jnp.sum(w[:, None] * means, 0)
