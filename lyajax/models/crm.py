@@ -24,8 +24,9 @@ Gaussians); the standard formula above is what :func:`wasserstein2_full` impleme
 diagonal covariances it reduces to ``||m1 - m2||^2 + ||s1 - s2||^2`` (:func:`wasserstein2`).
 
 As a safety cost: :func:`learned_cost` turns the W2 distance to the unsafe class's
-representation into a non-negative cost, and :class:`LearnedSafetyCost` puts it into any
-env's ``safety_cost`` (the hand-written one kept in ``info`` for scoring).
+representation into a non-negative cost; :class:`envs_jax.wrappers.SafetyCostHook` puts it
+(or :func:`nearest_class_cost`) into any env's ``safety_cost``, the hand-written one kept
+in ``info`` for scoring.
 
 As a traced cost hook (the LSAC experiment ``experiments/crm_cost.py``): :class:`CostModel`
 holds the CRM, the input normalisation and the representations of the safe and the unsafe
@@ -188,41 +189,12 @@ def learned_cost(
     params: CRMParams, obs: jax.Array, unsafe_mean: jax.Array, unsafe_std: jax.Array, margin
 ) -> jax.Array:
     """``[]`` ``max(0, margin - W2(q(z | obs), unsafe))``: 0 at least ``margin`` away from the
-    unsafe representation, growing linearly as the representation approaches it."""
-    return jnp.maximum(0.0, margin - constraint_distance(params, obs, unsafe_mean, unsafe_std))
+    unsafe representation, growing linearly as the representation approaches it.
 
-
-class LearnedSafetyCost:
-    """An env whose ``safety_cost`` is :func:`learned_cost` of the next observation.
-
-    Everything else (reward, task cost, termination, ``info``) is the wrapped env's; the
-    hand-written safety cost stays available as ``info["true_safety_cost"]`` so that a
-    run trained on the learned cost is still scored on the real one. The CRM parameters
-    are closed over (constants of the compiled program).
+    As an env's safety cost: ``SafetyCostHook(env, lambda p, o: learned_cost(p, o, *unsafe,
+    margin), params)`` (:mod:`envs_jax.wrappers`), the CRM then a traced env param.
     """
-
-    def __init__(self, env, params: CRMParams, unsafe_mean, unsafe_std, margin: float):
-        self.env, self.crm = env, params
-        self.unsafe = (jnp.asarray(unsafe_mean), jnp.asarray(unsafe_std))
-        self.margin = float(margin)
-
-    def __getattr__(self, name):
-        if name == "env":
-            raise AttributeError(name)
-        return getattr(self.env, name)
-
-    def _relabel(self, state):
-        cost = learned_cost(self.crm, state.obs, *self.unsafe, self.margin)
-        info = dict(state.info) | {"true_safety_cost": state.safety_cost}
-        return state._replace(safety_cost=cost.astype(state.safety_cost.dtype), info=info)
-
-    def reset(self, key, params):
-        state = self.env.reset(key, params)
-        info = dict(state.info) | {"true_safety_cost": state.safety_cost}
-        return state._replace(info=info)
-
-    def step(self, key, state, action, params):
-        return self._relabel(self.env.step(key, state, action, params))
+    return jnp.maximum(0.0, margin - constraint_distance(params, obs, unsafe_mean, unsafe_std))
 
 
 # ----------------------------------------------------------------------------- traced hook

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from envs_jax.base import make_state
+from envs_jax.wrappers import CostHookParams, SafetyCostHook
 from lyajax.models import crm
 
 
@@ -129,13 +130,14 @@ def test_learned_cost_as_the_safety_cost_of_an_env(trained):
             return make_state(obs, jnp.zeros(()), safety_cost=b, info={"violation": b})
 
     margin = 0.5 * float(crm.wasserstein2(*crm.class_representation(params, x[:N]), *unsafe))
-    env = crm.LearnedSafetyCost(Toy(), params, *unsafe, margin)
+    env = SafetyCostHook(Toy(), lambda p, o: crm.learned_cost(p, o, *unsafe, margin), params)
     assert env.obs_size == 4 and env.max_steps == 5  # forwarded
+    p = CostHookParams((), params)
 
     @jax.jit
     def both(key):
-        s0 = env.reset(key, ())
-        return s0, env.step(key, s0, -jnp.ones(1), ()), env.step(key, s0, jnp.ones(1), ())
+        s0 = env.reset(key, p)
+        return s0, env.step(key, s0, -jnp.ones(1), p), env.step(key, s0, jnp.ones(1), p)
 
     s0, safe, unsafe_state = both(jax.random.key(0))
     assert jax.tree.structure(s0) == jax.tree.structure(safe)  # auto-reset needs equal trees
