@@ -12,20 +12,26 @@ lambda = 1, i.e. 1.35): 9.77 / 22.83 / 30.13 % zeros, final cost 67.4 against 44
 uncompressed, both balancing the whole 250 steps. The default lambda = 0.1 gives about 1.5
 over the default 100 000 steps (49 500 gradient steps); it is a starting point, not tuned.
 
-One compiled program trains both variants -- the uncompressed actor (lambda = 0, 0) and
-the group-lasso one -- over every seed (``vmap`` over variants x seeds; the penalties are
-part of the agent state). Written: ``experiments/results/reduction.json`` (``--quick``:
-``reduction_quick.json``; per variant and seed the final evaluation's return, cost and
-length, the per-layer compression ratios, device, versions, wall time, config) and
-``reduction.png``: |W| of the fourth layer (256 x 128, the thesis's Figure 2) of seed 0,
-uncompressed beside compressed, exact zeros white.
+``--lambdas`` takes one or several group-lasso settings, comma-separated: ``v`` is
+lambda1 = lambda2 = v, ``a:b`` is lambda1 = a, lambda2 = b (``0.1,1`` trains two settings,
+``0.1:0.2`` one; a repeated setting counts once, so the former one-pair form ``v,v`` still
+means lambda1 = lambda2 = v). One compiled program trains the uncompressed actor (lambda =
+0, 0) and every requested setting over every seed (``vmap`` over variants x seeds; the
+penalties are traced, part of the agent state), so the baseline is trained once however
+many settings are asked for. Written per setting ``a:b``:
+``experiments/results/reduction_lam{a}_{b}.json`` (``--quick``: ``reduction_quick_lam...``;
+the uncompressed and that group-lasso variant: per seed the final evaluation's return,
+cost and length and the per-layer compression ratios, the evaluation curves, device,
+versions, wall time, config) and ``reduction_lam{a}_{b}.png``: |W| of the fourth layer
+(256 x 128, the thesis's Figure 2) of seed 0, uncompressed beside compressed, exact zeros
+white.
 
 Not resumable: one call trains everything (the full default is a single GPU job).
 
 Usage::
 
     python -m experiments.reduction [--quick] [--seeds 0-4] [--steps 100000]
-        [--lambdas 0.1,0.1] [--results DIR]
+        [--lambdas 0.1,1,0.1:0.5] [--results DIR]
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ ACTOR = (256, 256, 256, 128)
 THESIS_RATIOS = (50.56, 46.17, 83.62)  # % zero weights of the middle three layers (ch. 7)
 RESULTS = Path(__file__).resolve().parent / "results"
 METRICS = ("eval/return", "eval/cost", "eval/length")
+EXACT_ZEROS = "proximal block soft-thresholding after each actor step (lyajax.reduction)"
 
 
 def build(steps: int, quick: bool):
@@ -67,13 +74,46 @@ def build(steps: int, quick: bool):
     return make_train(env, params, agent, loop), agent_cfg, loop
 
 
-def run(trainer, seeds: list[int], lambdas: tuple[float, float]) -> tuple[dict, list, dict]:
-    """Train variants ``[(0, 0), lambdas]`` x seeds in one program.
+def parse_lambdas(text: str) -> list[tuple[float, float]]:
+    """``"0.1,1,0.1:0.5"`` -> ``[(0.1, 0.1), (1.0, 1.0), (0.1, 0.5)]``: comma-separated
+    settings, ``v`` for lambda1 = lambda2 = v, ``a:b`` for lambda1 = a, lambda2 = b; repeats
+    dropped (first kept).
+
+    Raises:
+        ValueError: malformed entry, a value not finite or < 0, or ``0:0`` (the
+            uncompressed baseline, always trained).
+    """
+    out: list[tuple[float, float]] = []
+    for entry in str(text).split(","):
+        parts = entry.strip().split(":")
+        try:
+            pair = tuple(float(x) for x in parts)
+        except ValueError:
+            pair = ()
+        if len(pair) == 1:
+            pair = pair * 2
+        if len(pair) != 2 or not all(np.isfinite(x) and x >= 0 for x in pair):
+            raise ValueError(f"{entry!r}: a number >= 0 or a pair lambda1:lambda2, e.g. 0.1:0.2")
+        if pair == (0.0, 0.0):
+            raise ValueError(f"{entry!r}: 0:0 is the uncompressed baseline, trained anyway")
+        if pair not in out:
+            out.append(pair)
+    return out
+
+
+def tag(lambdas: tuple[float, float]) -> str:
+    """``(1.0, 1.0)`` -> ``"lam1_1"``, ``(0.1, 0.2)`` -> ``"lam0.1_0.2"`` (file-name part)."""
+    return f"lam{lambdas[0]:g}_{lambdas[1]:g}"
+
+
+def run(trainer, seeds: list[int], lambdas: list[tuple[float, float]]) -> tuple[dict, list, dict]:
+    """Train variants ``[(0, 0), *lambdas]`` x seeds in one program.
 
     Returns:
-        ``(metrics {name: [V, S, num_evals]}, actors [V][S] layer lists, timing)``.
+        ``(metrics {name: [V, S, num_evals]}, actors [V][S] layer lists, timing)``, V =
+        ``1 + len(lambdas)``.
     """
-    lam = jnp.asarray([[0.0, 0.0], list(lambdas)], jnp.float32)
+    lam = jnp.asarray([[0.0, 0.0], *[list(pair) for pair in lambdas]], jnp.float32)
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
 
     def one(lm, key):
@@ -144,40 +184,51 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="CPU smoke size (tests)")
     p.add_argument("--seeds", help="default 0-4 (quick: 0-1)")
     p.add_argument("--steps", type=int, help="env steps per seed (default 100000; quick 1000)")
-    p.add_argument("--lambdas", help="lambda1,lambda2 (default 0.1,0.1; quick 150,150)")
+    p.add_argument("--lambdas", help="settings, comma-separated: v (lambda1 = lambda2 = v) or "
+                   "a:b (lambda1 = a, lambda2 = b); default 0.1, quick 150")  # fmt: skip
     p.add_argument("--results", type=Path, default=RESULTS, help="output directory")
     args = p.parse_args(argv)
     seeds = runs.parse_seeds(args.seeds or ("0-1" if args.quick else "0-4"))
     steps = args.steps or (1000 if args.quick else 100_000)
-    text = args.lambdas or ("150,150" if args.quick else "0.1,0.1")
+    text = args.lambdas or ("150" if args.quick else "0.1")
     try:
-        lambdas = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        lambdas = ()
-    if len(lambdas) != 2 or not all(np.isfinite(x) and x >= 0 for x in lambdas):
-        p.error(f"--lambdas {text!r}: two finite numbers >= 0, e.g. 0.05,0.05")
+        lambdas = parse_lambdas(text)
+    except ValueError as e:
+        p.error(f"--lambdas {e}")
     t0 = time.perf_counter()
     trainer, agent_cfg, loop = build(steps, args.quick)
     metrics, actors, timing = run(trainer, seeds, lambdas)
-    variants = summarise(metrics, actors, seeds, lambdas)
+    timing |= {"wall_s": time.perf_counter() - t0, "variants_in_program": 1 + len(lambdas),
+               "seeds_in_program": len(seeds)}  # fmt: skip
     stem = "reduction_quick" if args.quick else "reduction"
     args.results.mkdir(parents=True, exist_ok=True)
-    record = {
-        "experiment": "thesis chapter 7, policy network reduction (DDPG, CartPole)",
-        "env": ENV, "actor": [4, *ACTOR, 1], "steps_per_seed": steps, "seeds": seeds,
-        "quick": args.quick, "thesis_compression_middle_pct": list(THESIS_RATIOS),
-        "exact_zeros": "proximal block soft-thresholding after each actor step (lyajax.reduction)",
-        "variants": variants, "timing": timing | {"wall_s": time.perf_counter() - t0},
-        "config": {"agent": dataclasses.asdict(agent_cfg), "train": dataclasses.asdict(loop)},
-        "versions": runs.versions(), "date": time.strftime("%Y-%m-%d"),
-    }  # fmt: skip
-    runs.write_json(args.results / f"{stem}.json", record)
-    plot(args.results / f"{stem}.png", actors)
-    for name, v in variants.items():
-        print(f"{name:13s} lambdas {v['lambdas']}: {v['mean']}, "
-              f"compression of the middle layers {v['compression_middle_pct']} %")  # fmt: skip
+    settings = ",".join(f"{a:g}:{b:g}" for a, b in lambdas)
+    for k, pair in enumerate(lambdas, 1):
+        sel = [0, k]  # the shared baseline and this setting
+        mk = {m: v[sel] for m, v in metrics.items()}
+        ak = [{name: w[sel] for name, w in layer.items()} for layer in actors]
+        variants = summarise(mk, ak, seeds, pair)
+        record = {
+            "experiment": "thesis chapter 7, policy network reduction (DDPG, CartPole)",
+            "command": f"experiments.reduction --lambdas {settings}: variants (0, 0) and "
+                       f"{settings} x seeds in one vmapped program",
+            "env": ENV, "actor": [4, *ACTOR, 1], "steps_per_seed": steps, "seeds": seeds,
+            "quick": args.quick, "thesis_compression_middle_pct": list(THESIS_RATIOS),
+            "exact_zeros": EXACT_ZEROS, "variants": variants, "timing": timing,
+            "config": {"agent": dataclasses.asdict(agent_cfg), "train": dataclasses.asdict(loop)},
+            "versions": runs.versions(), "date": time.strftime("%Y-%m-%d"),
+            "eval_curves": {"env_steps_per_eval": loop.eval_every,
+                            **{m: np.round(v, 3).tolist() for m, v in mk.items() if m in METRICS}},
+        }  # fmt: skip
+        path = args.results / f"{stem}_{tag(pair)}.json"
+        runs.write_json(path, record)
+        plot(path.with_suffix(".png"), ak)
+        for name, v in variants.items():
+            print(f"{name:13s} lambdas {v['lambdas']}: {v['mean']}, "
+                  f"compression of the middle layers {v['compression_middle_pct']} %")  # fmt: skip
+        print(f"-> {path}")
     print(f"thesis: {list(THESIS_RATIOS)} %; compile {timing['compile_s']:.1f} s, "
-          f"run {timing['run_s']:.1f} s -> {args.results / stem}.json")  # fmt: skip
+          f"run {timing['run_s']:.1f} s")  # fmt: skip
     return 0
 
 

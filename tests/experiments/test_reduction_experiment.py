@@ -1,4 +1,5 @@
-"""experiments/reduction.py: the summary and plot on hand-made actors (fast), and the
+"""experiments/reduction.py: the summary and plot on hand-made actors, the --lambdas
+settings and their per-setting files with the training replaced by a fake (fast), and the
 whole --quick run (heavy: it compiles a full DDPG trainer)."""
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+import envs_jax  # noqa: F401  (first: its XLA:CPU flag before any JAX computation)
 from experiments import reduction
 
 
@@ -35,14 +37,59 @@ def test_summary_and_weight_plot(tmp_path):
     assert png.stat().st_size > 10_000
 
 
+def test_parse_lambdas():
+    assert reduction.parse_lambdas("0.1,1,0.1:0.5") == [(0.1, 0.1), (1.0, 1.0), (0.1, 0.5)]
+    assert reduction.parse_lambdas("1,1") == [(1.0, 1.0)]  # the former one-pair form
+    assert reduction.parse_lambdas("0:2") == [(0.0, 2.0)]
+    for bad in ("", "x", "1:2:3", "-1", "inf", "0", "0:0", "1,,2"):
+        with pytest.raises(ValueError):
+            reduction.parse_lambdas(bad)
+    assert reduction.tag((0.1, 0.1)) == "lam0.1_0.1" and reduction.tag((1.0, 1.0)) == "lam1_1"
+
+
+def test_several_lambdas_in_one_program_one_file_each(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_run(trainer, seeds, lambdas):  # variants [(0, 0), *lambdas] x seeds, no training
+        calls.append(list(lambdas))
+        v, s, e = 1 + len(lambdas), len(seeds), trainer.num_evals
+        metrics = {m: np.arange(v * s * e, dtype=np.float32).reshape(v, s, e)
+                   for m in reduction.METRICS}  # fmt: skip
+        actors = _actors(s)
+        actors = [{k: np.stack([a[0]] + [a[1]] * len(lambdas)) for k, a in layer.items()}
+                  for layer in actors]  # fmt: skip
+        return metrics, actors, {"compile_s": 0.0, "run_s": 0.0}
+
+    monkeypatch.setattr(reduction, "run", fake_run)
+    argv = ["--quick", "--seeds", "0,1", "--lambdas", "0.1,1:2", "--results", str(tmp_path)]
+    assert reduction.main(argv) == 0
+    assert calls == [[(0.1, 0.1), (1.0, 2.0)]]  # one call: one compiled program for both
+    records = {}
+    for name, lam in (("lam0.1_0.1", [0.1, 0.1]), ("lam1_2", [1.0, 2.0])):
+        path = tmp_path / f"reduction_quick_{name}.json"
+        records[name] = data = json.loads(path.read_text())
+        assert data["variants"]["group_lasso"]["lambdas"] == lam
+        assert data["variants"]["uncompressed"]["lambdas"] == [0.0, 0.0]
+        assert data["timing"]["variants_in_program"] == 3
+        assert (tmp_path / f"reduction_quick_{name}.png").stat().st_size > 10_000
+    a, b = records["lam0.1_0.1"], records["lam1_2"]
+    assert a["variants"]["uncompressed"] == b["variants"]["uncompressed"]  # shared baseline
+    # each file holds its own setting's row of the variant axis (index 1 and 2)
+    assert a["eval_curves"]["eval/cost"][1] != b["eval_curves"]["eval/cost"][1]
+    assert sorted(p.name for p in tmp_path.glob("*.json")) == [
+        "reduction_quick_lam0.1_0.1.json", "reduction_quick_lam1_2.json"]  # fmt: skip
+    with pytest.raises(SystemExit):
+        reduction.main(["--quick", "--lambdas", "0:0", "--results", str(tmp_path)])
+
+
 @pytest.mark.heavy
 def test_quick_run(tmp_path):
     assert reduction.main(["--quick", "--results", str(tmp_path)]) == 0
-    data = json.loads((tmp_path / "reduction_quick.json").read_text())
+    data = json.loads((tmp_path / "reduction_quick_lam150_150.json").read_text())
     assert data["actor"] == [4, 256, 256, 256, 128, 1]
     assert data["variants"]["uncompressed"]["compression_middle_pct"] == [0.0, 0.0, 0.0]
     assert min(data["variants"]["group_lasso"]["compression_middle_pct"]) > 0.0
     assert np.isfinite(data["variants"]["group_lasso"]["mean"]["eval/cost"])
-    assert (tmp_path / "reduction_quick.png").stat().st_size > 10_000
+    assert (tmp_path / "reduction_quick_lam150_150.png").stat().st_size > 10_000
     with pytest.raises(SystemExit):
-        reduction.main(["--quick", "--lambdas", "1", "--results", str(tmp_path)])
+        reduction.main(["--quick", "--lambdas", "-1", "--results", str(tmp_path)])
