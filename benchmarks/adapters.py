@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 _VERSION_KEYS = (("jax", "jax"), ("mujoco-mjx", "mjx"), ("brax", "brax"))
-_VERSION_KEYS += (("stable-baselines3", "SB3"), ("torch", "torch"))
+_VERSION_KEYS += (("stable-baselines3", "SB3"), ("torch", "torch"), ("ale-py", "ale-py"))
+_NO_MJX = ("envs", "offpolicy", "compile", "scaling", "pong-env", "pong-train")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +65,7 @@ def card_name(env: dict) -> str:
 def versions_text(env: dict, suite: str) -> str:
     have = env.get("versions", {})
     keep = [(k, short) for k, short in _VERSION_KEYS if have.get(k)]
-    if suite in ("envs", "offpolicy", "compile", "scaling"):  # no MJX / brax in these
+    if suite in _NO_MJX:  # no MJX / brax in these
         keep = [(k, s) for k, s in keep if k not in ("mujoco-mjx", "brax")]
     if suite not in ("offpolicy", "mjx-train"):  # the SB3 peer's versions
         keep = [(k, s) for k, s in keep if k not in ("stable-baselines3", "torch")]
@@ -74,7 +75,7 @@ def versions_text(env: dict, suite: str) -> str:
 def _rows(suite: str, record: dict) -> list[dict]:
     if suite == "scaling":
         return [{"case": case, **r} for case, pts in record.get("results", {}).items() for r in pts]
-    if suite == "envs" and "results" in record:
+    if suite in ("envs", "pong-env", "pong-train") and "results" in record:
         return list(record["results"])
     return list(record.get("rows", []))
 
@@ -91,6 +92,9 @@ def load(path: Path) -> Result:
     record = json.loads(path.read_text())
     suite = suite_of(path, record)
     env = _environment(record)
+    ale = record.get("environment", {}).get("versions", {}).get("ale-py")
+    if ale and suite == "pong-env":  # the peer's version: recorded by the script, not the harness
+        env = env | {"versions": env.get("versions", {}) | {"ale-py": ale}}
     rows = _rows(suite, record)
     return Result(
         file=path.name,

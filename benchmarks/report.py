@@ -76,6 +76,20 @@ transitions and SGD steps per update; ours in one long unroll per iteration, our
 brax's rate is its fastest training epoch (its evaluations excluded) and its compile the
 first epoch minus a later one. "vs brax" is given for one seed; "wall / one seed" is the wall
 time of many vmapped seeds over that of one.""",
+    "pong-env": """\
+One compiled program per batch: a `lax.scan` of vmapped auto-reset `pong-safe` steps under
+uniform random actions, each step four emulator frames with the grey downsampled frame and
+the four-frame stack rendered in JAX; env steps/s is batch times scan length over the median
+call, compile timed apart. The peer is ale-py's threaded `AtariVectorEnv` (the real game, the
+same preprocessing in C++, no sticky actions) on all CPU cores of the same machine, timed
+after a warm-up. "x ale-py" divides a row's rate by the fastest ale-py rate of its file.""",
+    "pong-train": """\
+The PPO-family trainer `lyajax train` builds for `pong-safe` (Nature CNN, categorical
+policy, the thesis's Pong-Safe hyperparameters), one compiled call of a chunk of updates per
+repeat, each continuing from the previous call's carry: rollout with the CNN policy, GAE and
+the minibatch epochs, and one negligible evaluation. Env steps/s counts every seed's env
+steps over the median call: the rate of collecting and learning together, not of the env
+alone (that is `pong-env`). Compile timed apart.""",
     "scaling": """\
 Seeds/s and env-steps/s from one device to all of them: vmapped seeds sharded over a mesh
 (weak scaling), or one learner's envs sharded with the update replicated. Efficiency is
@@ -97,7 +111,8 @@ different simulator of the same robot, as a user would otherwise run it.""",
 TABLES = {"envs": tables.envs_tables, "mjx": tables.mjx_table, "offpolicy": tables.offpolicy_table,
           "onpolicy": tables.onpolicy_table, "scaling": tables.scaling_table,
           "compile": tables.compile_table, "mjx-stability": tables.stability_table,
-          "mjx-train": tables.mjx_train_table}  # fmt: skip
+          "mjx-train": tables.mjx_train_table, "pong-env": tables.pong_env_table,
+          "pong-train": tables.pong_train_table}  # fmt: skip
 
 
 def _by_suite(results: Sequence[Result], suite: str, gpu: bool | None = None) -> list[Result]:

@@ -43,7 +43,8 @@ class Suite:
     steps: tuple[Step, ...] = ()
     peer: str | None = None  # what our numbers are divided by
     built: bool = True  # False: registered, but no script measures it yet
-    heavy_quick: bool = False  # its quick run compiles MJX programs (minutes on 2 CPU cores)
+    heavy_quick: bool = False  # its quick run compiles big programs (MJX, a CNN trainer:
+    # minutes on 2 CPU cores)
 
     def __post_init__(self) -> None:
         total = sum(s.timeout_s for s in self.steps)
@@ -161,6 +162,32 @@ SUITES: dict[str, Suite] = {
                     timeout_s=150,
                 ),
             ),  # fmt: skip
+        ),
+        Suite(
+            name="pong-env",
+            description="pong-safe env steps/s (pixels rendered in JAX) by number of envs",
+            peer="ale-py's AtariVectorEnv (the emulator, same preprocessing) on the CPU cores",
+            steps=(
+                Step(
+                    module="pong_env",
+                    args=argv("--batch 1,1024,8192 --steps 100 --repeats 5 --ale-batch 1,64"),
+                    quick=argv("--batch 2 --steps 4 --repeats 1 --ale-batch 1 --ale-steps 20"),
+                    timeout_s=300,
+                ),
+            ),
+        ),
+        Suite(
+            name="pong-train",
+            description="PPO / LPPO training on pong-safe end to end (collect and learn) by envs",
+            steps=(
+                Step(
+                    module="pong_train",
+                    args=argv("--algo ppo,lppo --envs 8,64,256 --iters 10 --repeats 3"),
+                    quick=argv("--algo ppo --envs 2 --unroll 8 --iters 1 --repeats 1"),
+                    timeout_s=540,
+                ),
+            ),
+            heavy_quick=True,
         ),
         Suite(
             name="scaling",

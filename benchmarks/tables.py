@@ -213,3 +213,34 @@ def _mjx_train_rows(res: Result) -> list:
 
 def mjx_train_table(results: Sequence[Result]) -> str:
     return per_file_table(results, _MJX_TRAIN_COLUMNS, _mjx_train_rows)
+
+
+_PONG_ENV_COLUMNS = ("implementation", "device", "envs", "env steps/s", "frames/s",
+                     "compile s", "x ale-py")  # fmt: skip
+
+
+def _pong_env_rows(res: Result) -> list:
+    ale = [r["env_steps_per_s"] for r in res.rows if r["impl"].startswith("ale_py")]
+    best = max(ale, default=None)
+    return [[r["impl"], r["device"], r["batch"], r["env_steps_per_s"], r.get("frames_per_s"),
+             fixed(r.get("compile_s")),
+             "peer" if r["impl"].startswith("ale_py") else ratio(r["env_steps_per_s"], best)]
+            for r in res.rows]  # fmt: skip
+
+
+def pong_env_table(results: Sequence[Result]) -> str:
+    return per_file_table(results, _PONG_ENV_COLUMNS, _pong_env_rows)
+
+
+_PONG_TRAIN_COLUMNS = ("algo", "env", "seeds", "envs", "unroll", "env steps / call",
+                       "compile s", "call s (median)", "env steps/s")  # fmt: skip
+
+
+def _pong_train_cells(r: dict) -> list:
+    return [r["algo"], r["env"], r["seeds"], r["envs"], r["unroll"], r["env_steps_per_call"],
+            fixed(r.get("compile_s")), fixed(r.get("call_s_median"), 2),
+            r["env_steps_per_s"]]  # fmt: skip
+
+
+def pong_train_table(results: Sequence[Result]) -> str:
+    return per_file_table(results, _PONG_TRAIN_COLUMNS, each_row(_pong_train_cells))

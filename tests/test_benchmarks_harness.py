@@ -156,6 +156,58 @@ def test_unknown_and_unbuilt_suites_are_refused(tmp_path):
     assert all(s.built and s.steps for s in suites.SUITES.values())
 
 
+_PONG_JAX = {"impl": "jax:pong-safe", "device": "NVIDIA H100 80GB HBM3", "batch": 1024,
+             "env_steps_per_s": 4000.0, "frames_per_s": 16000.0, "compile_s": 9.0}  # fmt: skip
+_PONG_ALE = _PONG_JAX | {"impl": "ale_py.AtariVectorEnv", "device": "cpu x 16 threads",
+                         "batch": 64, "env_steps_per_s": 2000.0, "compile_s": None}  # fmt: skip
+_PONG_TRAIN = {"impl": "lyajax", "algo": "lppo", "env": "pong-safe", "device": "gpu", "seeds": 1,
+               "envs": 64, "unroll": 128, "env_steps_per_call": 81920, "compile_s": 30.0,
+               "call_s_median": 4.0, "env_steps_per_s": 20480.0}  # fmt: skip
+
+
+def test_pong_suites_build_their_argv_and_the_scripts_take_it(tmp_path, monkeypatch):
+    from benchmarks import pong_env, pong_train
+
+    env_suite, train_suite = suites.get("pong-env"), suites.get("pong-train")
+    assert "ale-py" in env_suite.peer and train_suite.heavy_quick and not env_suite.heavy_quick
+    path = tmp_path / "x.json"
+    (env_step,), (train_step,) = env_suite.steps, train_suite.steps
+    quick = harness.step_command(env_step, path, quick=True, gpu_lock=None, python="py")
+    assert quick[:3] == ["py", "-m", "benchmarks.pong_env"] and quick[-2:] == ["--out", str(path)]
+    full = harness.step_command(env_step, path, quick=False, gpu_lock="lock", python="py")
+    assert "1,1024,8192" in full and "--gpu-lock" not in full  # the script takes none
+    cmd = harness.step_command(train_step, path, quick=True, gpu_lock=None, python="py")
+    assert cmd[2] == "benchmarks.pong_train" and "ppo,lppo" not in cmd
+    full = harness.step_command(train_step, path, quick=False, gpu_lock=None, python="py")
+    assert "ppo,lppo" in full and "8,64,256" in full
+    # each script's main takes both argument sets; the timed cells are faked (no compile)
+    cells = []
+    monkeypatch.setattr(pong_env, "bench_jax", lambda *a: cells.append(a) or dict(_PONG_JAX))
+    monkeypatch.setattr(pong_env, "bench_ale", lambda *a: cells.append(a) or dict(_PONG_ALE))
+    monkeypatch.setattr(pong_train, "bench", lambda *a: cells.append(a) or dict(_PONG_TRAIN))
+    for module, step in ((pong_env, env_step), (pong_train, train_step)):
+        for args in (step.args, step.quick):
+            cells.clear()
+            record = module.main([*args, "--out", str(tmp_path / "cells.json")])
+            assert record["results"] and cells
+    assert [c[:3] for c in cells] == [("ppo", "pong-safe", 2)]  # quick pong_train: two envs
+
+
+def test_pong_result_files_render_with_the_peer_ratio(tmp_path):
+    env = {"device_kind": "NVIDIA H100 80GB HBM3", "utc": "2026-12-20T10:00:00+00:00",
+           "cpu_count": 16, "versions": {"jax": "0.11.2"}}  # fmt: skip
+    for name, rows in (("pong-env", [_PONG_JAX, _PONG_ALE]), ("pong-train", [_PONG_TRAIN])):
+        rec = {"suite": name, "environment": {"versions": {"ale-py": "0.12.1"}},
+               "results": rows, "harness": {"quick": False, "environment": env}}  # fmt: skip
+        (tmp_path / f"{name}_nvidia_h100_80gb_hbm3_2026-12-20.json").write_text(json.dumps(rec))
+    md = report.results_markdown(tmp_path)
+    section = _section(md, "pong-env")
+    assert "| jax:pong-safe | NVIDIA H100 80GB HBM3 | 1024 | 4 k |" in section
+    assert "| 2.00 |" in section and "| peer |" in section and "ale-py 0.12.1" in section
+    assert "| lppo | pong-safe | 1 | 64 | 128 |" in _section(md, "pong-train")
+    assert "ale-py" not in _section(md, "pong-train")
+
+
 def _run_quick(names: list[str], out) -> list[dict]:
     cmd = [sys.executable, "-m", "benchmarks", "run", *names, "--quick", "--out", str(out)]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
@@ -195,7 +247,9 @@ def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
 
 
 @pytest.mark.heavy
-@pytest.mark.parametrize("name", ["offpolicy", "onpolicy", "scaling", "mjx", "mjx-stability"])
+@pytest.mark.parametrize(
+    "name", ["offpolicy", "onpolicy", "scaling", "mjx", "mjx-stability", "pong-env", "pong-train"]
+)
 def test_quick_run_of_the_heavier_suites(tmp_path, name):
     (rec,) = _run_quick([name], tmp_path)
     assert rec.get("rows") or rec.get("results")
