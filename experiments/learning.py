@@ -9,6 +9,11 @@ and ``<name>.png`` (mean ± 1 sd over seeds against env steps, one panel per met
 the thesis's figures). ``steps=None`` means the run's thesis budget (the agent module's
 default loop config).
 
+The report also writes ``<name>.md``, a ready-to-read table (:mod:`experiments.tables`).
+Budgets are the thesis ones unless ``--steps N --budget-reason TEXT`` overrides every
+selected run's; each run's entry has a ``budget`` object (``steps``, ``thesis_steps``,
+``reason``; :mod:`experiments.budgets`), the reason kept next to the run for later reports.
+
 ``--quick`` shrinks every run to a few thousand env steps with small networks (a CPU
 smoke run for the tests); its results go to ``<name>_quick.*``.
 """
@@ -22,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import harness
+from experiments import budgets, harness, learning_args, tables
 from lyajax import runs
 
 OFF_QUICK = (
@@ -111,6 +116,13 @@ def curves(run_dir: Path, metrics: tuple, sweep: int | None = None) -> dict:
     return out
 
 
+def with_budget(entry: dict, run_dir: Path, config: dict, declared: int | None) -> dict:
+    """``entry`` (with its ``curves``) plus its ``budget`` object."""
+    reached = (entry["curves"]["env_steps"] or [None])[-1]
+    budget = budgets.record(run_dir, config, declared, entry["finished"], reached)
+    return entry | {"budget": budget}
+
+
 def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
     """Everything the experiment has produced so far under ``root``."""
     data = {}
@@ -119,6 +131,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
         if not (run_dir / runs.METRICS).is_file():
             continue
         config = runs.read_config(run_dir)
+        declared = unpack(exp.runs[label])[3]
         entry = {
             "algo": config["algo"],
             "env": config["env"],
@@ -130,14 +143,16 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "wall_s": walls.get(label),
         }
         if "sweep" not in config:
-            data[label] = entry | {"curves": curves(run_dir, exp.metrics)}
+            entry |= {"curves": curves(run_dir, exp.metrics)}
+            data[label] = with_budget(entry, run_dir, config, declared)
             continue
         for p, point in enumerate(config["sweep"]["labels"]):
-            data[f"{label} {point}"] = entry | {
+            point_entry = entry | {
                 "sweep_point": point,
                 "program_wall_s": walls.get(label),
                 "curves": curves(run_dir, exp.metrics, sweep=p),
             }
+            data[f"{label} {point}"] = with_budget(point_entry, run_dir, config, declared)
     return {"experiment": exp.name, "claim": exp.claim, "runs": data}
 
 
@@ -168,34 +183,19 @@ def plot(exp: Experiment, data: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def main(exp: Experiment, argv=None) -> int:
-    """Command line of an experiment module (see the module docstring)."""
-    p = argparse.ArgumentParser(description=f"{exp.name}: {exp.claim}")
-    p.add_argument("--runs", help=f"comma-separated labels (default all: {', '.join(exp.runs)})")
-    p.add_argument("--seeds", default="0-9", help="training seeds (default 0-9)")
-    p.add_argument("--root", type=Path, help=f"run directories (default runs/{exp.name})")
-    p.add_argument("--results", type=Path, default=harness.RESULTS, help="summary folder")
-    p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
-    p.add_argument("--stage", default="train,report", help="train, report")
-    p.add_argument(
-        "--time-limit",
-        type=float,
-        metavar="SECONDS",
-        help="stop training (with checkpoints) after this many seconds; report what exists",
-    )
-    args = p.parse_args(argv)
-    labels = args.runs.split(",") if args.runs else list(exp.runs)
-    unknown = [x for x in labels if x not in exp.runs]
-    if unknown:
-        p.error(f"unknown runs {unknown}; known: {', '.join(exp.runs)}")
-    stem = f"{exp.name}_quick" if args.quick else exp.name
-    root = args.root or Path("runs") / stem
+def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:
+    """Train (or resume, or keep) every selected run; wall seconds of each label trained
+    by this call (a finished run kept as it is has none)."""
     walls = {}
     start = time.monotonic()
-    for label in labels if "train" in args.stage else ():
+    for label in args.labels:
         algo, env, sets, steps, sweep = unpack(exp.runs[label])
+        reason = None
         if args.quick:
             sets, steps = (*sets, *quick_sets(algo, env)), 3000 if algo not in ON_POLICY else 1024
+            reason = budgets.QUICK_REASON
+        if args.steps is not None:
+            steps, reason = args.steps, args.budget_reason
         extra = []
         if args.time_limit is not None:
             left = args.time_limit - (time.monotonic() - start)
@@ -205,13 +205,31 @@ def main(exp: Experiment, argv=None) -> int:
             extra += ["--time-limit", f"{left:.0f}"]
         t0 = time.perf_counter()
         seeds = "0-1" if args.quick else args.seeds
-        harness.train(root / label, algo, env, sets, steps, seeds, extra, sweep)
+        if harness.train(root / label, algo, env, sets, steps, seeds, extra, sweep) == 0:
+            continue  # finished before (or training stopped by a signal): nothing new
+        limited = args.time_limit is not None
+        budgets.note_training(root / label, steps if reason else None, reason, limited)
         walls[label] = time.perf_counter() - t0
         harness.log(f"{exp.name}/{label}: {walls[label]:.0f} s")
+    return walls
+
+
+def report(exp: Experiment, root: Path, results: Path, stem: str, walls: dict) -> None:
+    """``<results>/<stem>.json``, ``.png`` and ``.md`` of what exists under ``root``."""
+    data = summarise(exp, root, walls)
+    results.mkdir(parents=True, exist_ok=True)
+    runs.write_json(results / f"{stem}.json", data)
+    plot(exp, data, results / f"{stem}.png")
+    tables.write(results / f"{stem}.md", data, exp.metrics)
+    harness.log(f"wrote {results / stem}.json, .png and .md")
+
+
+def main(exp: Experiment, argv=None) -> int:
+    """Command line of an experiment module (see the module docstring)."""
+    args = learning_args.parse(exp, argv)
+    stem = f"{exp.name}_quick" if args.quick else exp.name
+    root = args.root or Path("runs") / stem
+    walls = train_all(exp, args, root) if "train" in args.stage else {}
     if "report" in args.stage:
-        data = summarise(exp, root, walls)
-        args.results.mkdir(parents=True, exist_ok=True)
-        runs.write_json(args.results / f"{stem}.json", data)
-        plot(exp, data, args.results / f"{stem}.png")
-        harness.log(f"wrote {args.results / stem}.json and .png")
+        report(exp, root, args.results, stem, walls)
     return 0

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from experiments import learning
+from experiments.budgets import QUICK_REASON
 from lyajax import algos, cli
 from lyajax.overrides import parse_sets, replace_fields
 
@@ -67,6 +68,10 @@ def test_quick_run_writes_curves_and_plot(tmp_path):
         assert len(c[m]["mean"]) == 2 and len(c[m]["final_per_seed"]) == 2
         assert c[m]["max_last_fifth"] >= min(c[m]["mean"])
     assert (tmp_path / "cmdp_point_circle_quick.png").stat().st_size > 10_000
+    thesis = algos.loop_config("ppo", "point-circle").total_steps
+    assert run["budget"] == {"steps": 1024, "thesis_steps": thesis, "reason": QUICK_REASON}
+    md = (tmp_path / "cmdp_point_circle_quick.md").read_text()
+    assert f"| ppo | ppo | point-circle | 2 | 1024 / 1024 (thesis {thesis}) |" in md
 
 
 def test_unknown_run_label_is_refused(capsys):

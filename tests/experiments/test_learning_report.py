@@ -1,0 +1,149 @@
+"""The report stage of the learning-curve experiments on synthetic run directories: the
+``.md`` table, the ``budget`` object and the ``--steps`` / ``--budget-reason`` options
+(no training: ``harness.train`` is replaced by a writer of synthetic runs)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments import budgets, harness, learning, tables
+from experiments.catalog import CMDP_POINT_CIRCLE as EXP
+from lyajax import algos, runs
+
+VERSIONS = {"device": "gpu:NVIDIA H100 80GB HBM3", "jax": "0.4.99", "numpy": "2.9.0"}
+STEPS = [200 * (k + 1) for k in range(10)]  # 10 evaluations: the last fifth is the last two
+RETURN = np.array([[float(k) for k in range(9)] + [10.0], [2.0 * k for k in range(9)] + [14.0]])
+COST = np.array([[0.0] * 8 + [6.0, 1.0], [0.0] * 8 + [4.0, 3.0]])  # seed means 5 then 2
+
+
+def write_run(run_dir, algo, steps, finished=True, evals=10):
+    """config.json, metrics.csv (RETURN, COST over seeds 0 and 1) and, if finished,
+    params.npz: what ``lyajax train`` leaves behind."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config = {"algo": algo, "env": "point-circle", "sets": [], "steps": steps}
+    runs.write_json(run_dir / runs.CONFIG, config | {"seeds": [0, 1], "versions": VERSIONS})
+    log = runs.MetricsLog(run_dir / runs.METRICS, [0, 1])
+    cols = {"eval/return": RETURN[:, :evals], "eval/safety_cost": COST[:, :evals]}
+    log.append(cols, STEPS[:evals])
+    log.flush()
+    if finished:
+        (run_dir / runs.PARAMS).write_bytes(b"")
+
+
+def report(tmp_path, *extra):
+    argv = ["--stage", "report", "--root", str(tmp_path / "r"), "--results", str(tmp_path)]
+    assert learning.main(EXP, [*argv, *extra]) == 0
+    data = json.loads((tmp_path / f"{EXP.name}.json").read_text())
+    return data, (tmp_path / f"{EXP.name}.md").read_text()
+
+
+def table_row(md, label):
+    (line,) = [x for x in md.splitlines() if x.startswith(f"| {label} |")]
+    return [c.strip() for c in line.strip("|").split("|")]
+
+
+def test_table_holds_the_synthetic_numbers(tmp_path):
+    write_run(tmp_path / "r" / "ppo", "ppo", None)
+    data, md = report(tmp_path)
+    cells = table_row(md, "ppo")
+    assert cells[:5] == ["ppo", "ppo", "point-circle", "2", "2000 / 1000000"]
+    # final return 10, 14: 12 ± 2; final cost 1, 3: 2 ± 1; seed-mean cost 5 then 2: max 5
+    assert cells[5:8] == ["12 ± 2", "2 ± 1", "5"]
+    assert cells[8] == tables.NONE  # not trained by this invocation
+    c = data["runs"]["ppo"]["curves"]
+    assert c["eval/return"]["final_mean"] == RETURN[:, -1].mean() == 12.0
+    assert c["eval/safety_cost"]["final_sd"] == COST[:, -1].std() == 1.0
+    assert c["eval/safety_cost"]["max_last_fifth"] == 5.0
+    assert "device gpu:NVIDIA H100 80GB HBM3; jax 0.4.99; numpy 2.9.0" in md
+    assert "UTC" in md.splitlines()[2] and md.splitlines()[0] == f"# {EXP.name}"
+    assert "| run | algo | env | seeds | env steps (reached / budget) |" in md
+
+
+def test_budget_object_has_the_thesis_default(tmp_path):
+    write_run(tmp_path / "r" / "ppo", "ppo", None)
+    write_run(tmp_path / "r" / "lsac", "lsac", None, finished=False, evals=4)
+    data, md = report(tmp_path)
+    thesis = algos.loop_config("ppo", "point-circle").total_steps
+    assert data["runs"]["ppo"]["budget"] == {
+        "steps": thesis,
+        "thesis_steps": thesis,
+        "reason": None,
+    }
+    lsac = data["runs"]["lsac"]["budget"]
+    assert lsac == {"steps": 1_000_000, "thesis_steps": 1_000_000, "reason": None}
+    assert table_row(md, "lsac")[4] == "800 / 1000000 (stopped early)"
+    assert table_row(md, "lsac")[5] == "4.5 ± 1.5"  # returns 3 and 6 at the 4th evaluation
+
+
+def fake_train(finished):
+    def train(out, algo, env, sets, steps, seeds, extra=(), sweep=()):
+        write_run(out, algo, steps, finished=finished, evals=10 if finished else 3)
+        return 1.5
+
+    return train
+
+
+def test_steps_override_keeps_its_reason_for_a_later_report(tmp_path, monkeypatch):
+    monkeypatch.setattr(harness, "train", fake_train(finished=True))
+    root = ["--root", str(tmp_path / "r"), "--results", str(tmp_path)]
+    argv = ["--runs", "sppo", "--steps", "2000", "--budget-reason", "CPU check", *root]
+    assert learning.main(EXP, [*argv, "--stage", "train"]) == 0
+    assert budgets.read(tmp_path / "r" / "sppo")["reason"] == "CPU check"
+    data, md = report(tmp_path)  # a separate invocation
+    thesis = algos.loop_config("sppo", "point-circle").total_steps
+    want = {"steps": 2000, "thesis_steps": thesis, "reason": "CPU check"}
+    assert data["runs"]["sppo"]["budget"] == want
+    assert table_row(md, "sppo")[4] == f"2000 / 2000 (thesis {thesis})"
+    assert "- budget of sppo: CPU check" in md
+
+
+def test_time_limit_stop_is_the_reason_when_none_is_given(tmp_path, monkeypatch):
+    monkeypatch.setattr(harness, "train", fake_train(finished=False))
+    argv = ["--runs", "ppo", "--time-limit", "100", "--root", str(tmp_path / "r")]
+    assert learning.main(EXP, [*argv, "--results", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / f"{EXP.name}.json").read_text())
+    reason = data["runs"]["ppo"]["budget"]["reason"]
+    assert reason == "stopped by --time-limit at 600 of 1000000 env steps"
+    md = (tmp_path / f"{EXP.name}.md").read_text()
+    assert table_row(md, "ppo")[8] != tables.NONE  # trained (fake) by this invocation
+
+
+def test_steps_without_reason_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        learning.main(EXP, ["--steps", "5000"])
+    assert "--steps needs --budget-reason" in capsys.readouterr().err
+
+
+def test_three_significant_digits():
+    assert [tables.sig3(x) for x in (12345.6, 0.012345, 2.0, -1.0e6, 999.9)] == [
+        "12300",
+        "0.0123",
+        "2",
+        "-1000000",
+        "1000",
+    ]
+    assert tables.sig3(None) == tables.NONE
+
+
+def test_sweep_points_are_rows_with_the_declared_budget(tmp_path):
+    from experiments.catalog import ABLATION_ALPHA3 as exp
+
+    d = tmp_path / "r" / "lac"
+    d.mkdir(parents=True)
+    config = {"algo": "lac", "env": "cartpole-cost", "sets": [], "steps": 600_000}
+    sweep = {"labels": ["alpha3=0.1", "alpha3=0.3"]}
+    runs.write_json(d / runs.CONFIG, config | {"seeds": [0], "sweep": sweep})
+    log = runs.MetricsLog(d / runs.METRICS, [0, 0], sweep=[0, 1])  # members: point x seed
+    log.append({"eval/cost": np.array([[4.0, 2.0], [8.0, 6.0]])}, [300_000, 600_000])
+    log.flush()
+    (d / runs.PARAMS).write_bytes(b"")
+    argv = ["--stage", "report", "--root", str(tmp_path / "r"), "--results", str(tmp_path)]
+    assert learning.main(exp, argv) == 0
+    md = (tmp_path / f"{exp.name}.md").read_text()
+    # one seed per point: sd 0; last fifth of 2 evals is the last one; no lagrange column
+    assert table_row(md, "lac alpha3=0.1")[3:8] == ["1", "600000 / 600000", "2 ± 0", "—", "2"]
+    assert table_row(md, "lac alpha3=0.3")[5] == "6 ± 0"
+    assert "device unknown; jax unknown; numpy unknown" in md
