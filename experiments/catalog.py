@@ -30,9 +30,22 @@ def lac_vs_sac(
     return Experiment(name=name, claim=claim, runs=runs, metrics=LAC_METRICS)
 
 
-def six_cmdp(name: str, env: str, claim: str) -> Experiment:
-    """LSAC, SSAC, SAC, LPPO, SPPO, PPO at Tables 5-1/5-2 settings (the library defaults)."""
-    return Experiment(name=name, claim=claim, runs=cmdp_runs(env))
+def six_cmdp(name: str, env: str, claim: str, extra: dict | None = None) -> Experiment:
+    """LSAC, SSAC, SAC, LPPO, SPPO, PPO at Tables 5-1/5-2 settings (the library defaults),
+    plus ``extra`` runs (a setting the thesis does not give, shown beside its default)."""
+    return Experiment(name=name, claim=claim, runs=cmdp_runs(env) | (extra or {}))
+
+
+#: LPPO with the two settings that made it safe on Point-Circle at small budgets
+#: (``clip_lyapunov_ratio``, ``lagrange_lr`` 0.2; neither is in the thesis, see
+#: :mod:`lyajax.agents.lppo`), with 16 envs x 64 steps and 16 minibatches per update.
+LPPO_RECIPE = (
+    "clip_lyapunov_ratio=True",
+    "lagrange_lr=0.2",
+    "num_minibatches=16",
+    "num_envs=16",
+    "unroll_length=64",
+)
 
 
 def lcpo_vs_cpo(name: str, env: str, figs: str) -> Experiment:
@@ -104,6 +117,7 @@ CMDP_POINT_CIRCLE = six_cmdp(
     "point-circle",
     "LSAC and LPPO converge to (almost) zero safety cost at a reasonable return; "
     "SAC and PPO stay unsafe (thesis Figs. 5-14, 5-15).",
+    extra={"lppo-recipe": ("lppo", "point-circle", LPPO_RECIPE, None)},
 )
 CMDP_QUADROTOR = six_cmdp(
     "cmdp_quadrotor",

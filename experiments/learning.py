@@ -37,7 +37,13 @@ OFF_QUICK = (
     "grad_steps_per_iter=5",
     "batch_size=32",
 )
-ON_QUICK = ("unroll_length=256", "eval_every=512", "eval_episodes=2", "num_minibatches=4")
+ON_QUICK = (
+    "num_envs=1",
+    "unroll_length=256",
+    "eval_every=512",
+    "eval_episodes=2",
+    "num_minibatches=4",
+)
 ON_POLICY = ("ppo", "lppo", "sppo", "cpo", "lcpo")
 
 
