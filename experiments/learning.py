@@ -129,6 +129,17 @@ def with_budget(entry: dict, run_dir: Path, config: dict, declared: int | None) 
     return entry | {"budget": budget}
 
 
+def training_seconds(run_dir: Path) -> dict | None:
+    """Compile and run seconds summed over every training invocation of a run (and its
+    sweep groups), from ``timing.json``; ``None`` for runs trained before it existed."""
+    entries = [e for d in (run_dir, *sorted(run_dir.glob("group-*"))) for e in runs.read_timing(d)]
+    if not entries:
+        return None
+    total = {k: sum(float(e.get(k) or 0.0) for e in entries) for k in ("compile_s", "run_s")}
+    devices = sorted({str(e.get("device")) for e in entries})
+    return total | {"invocations": len(entries), "devices": devices}
+
+
 def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
     """Everything the experiment has produced so far under ``root``."""
     data = {}
@@ -147,6 +158,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "finished": (run_dir / runs.PARAMS).is_file(),
             "versions": config.get("versions", {}),
             "wall_s": walls.get(label),
+            "training_s": training_seconds(run_dir),
         }
         if "sweep" not in config:
             entry |= {"curves": curves(run_dir, exp.metrics)}

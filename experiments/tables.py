@@ -74,24 +74,36 @@ def row(label: str, run: dict, metrics: tuple) -> list[str]:
         steps_cell(run),
         *[mean_sd(c.get(m)) for m in metrics],
         *late,
-        sig3(run.get("wall_s")),
+        sig3(train_seconds(run)),
     ]
+
+
+def train_seconds(run: dict) -> float | None:
+    """Compile + run seconds over every training invocation (``timing.json``), else the
+    wall time of this invocation's training, else ``None``."""
+    t = run.get("training_s")
+    return t["compile_s"] + t["run_s"] if t else run.get("wall_s")
 
 
 def columns(metrics: tuple) -> list[str]:
     """Column titles."""
     finals = [f"{m} final (mean ± sd)" for m in metrics]
     late = [f"{m} max seed-mean, last fifth" for m in cost_metrics(metrics)]
-    return ["run", "algo", "env", "seeds", "env steps (reached / budget)", *finals, *late, "wall s"]
+    head = ["run", "algo", "env", "seeds", "env steps (reached / budget)"]
+    return [*head, *finals, *late, "train s"]
 
 
 def notes(data: dict) -> list[str]:
     """Budget reasons and how to read the numbers."""
     out = ["mean ± sd: over seeds (sd with ddof 0) at the last evaluation."]
+    out.append(
+        "train s: compile + run seconds summed over the run's training invocations "
+        "(its timing.json), on the device of the header."
+    )
     if any("sweep_point" in run for run in data["runs"].values()):
-        out.append("wall s of a grid point: the whole swept program.")
-    if any(run.get("wall_s") is None for run in data["runs"].values()):
-        out.append(f"wall s {NONE}: not trained by the invocation that wrote this table.")
+        out.append("train s of a grid point: the whole swept program.")
+    if any(train_seconds(run) is None for run in data["runs"].values()):
+        out.append(f"train s {NONE}: no timing recorded (trained before timing.json existed).")
     for label, run in data["runs"].items():
         if run["budget"]["reason"] is not None:
             out.append(f"budget of {label}: {run['budget']['reason']}")

@@ -7,7 +7,9 @@ A run directory written by ``lyajax train`` holds:
 - ``checkpoint.npz`` the whole vmapped trainer carry after the last saved chunk;
 - ``params.npz``    final agent parameters, one array per pytree path (both written and read
   by :mod:`lyajax.checkpoints`);
-- ``curves.png``    learning curves (see :mod:`lyajax.plotting`).
+- ``curves.png``    learning curves (see :mod:`lyajax.plotting`);
+- ``timing.json``   one record per training invocation (compile and run seconds, device,
+  date), so that a run resumed over several calls still knows its total wall time.
 
 Every file is written atomically (a temporary file in the same directory, then
 ``os.replace``), so a crash at any moment leaves either the previous or the new version,
@@ -35,7 +37,8 @@ METRICS = "metrics.csv"
 CHECKPOINT = "checkpoint.npz"
 PARAMS = "params.npz"
 CURVES = "curves.png"
-RUN_FILES = (CONFIG, METRICS, CHECKPOINT, PARAMS, CURVES)
+TIMING = "timing.json"
+RUN_FILES = (CONFIG, METRICS, CHECKPOINT, PARAMS, CURVES, TIMING)
 MAX_SEED = 2**32 - 1
 MAX_NUM_SEEDS = 100_000
 #: Keys ``config.json`` must hold for ``--resume``.
@@ -104,6 +107,32 @@ def write_json(path: str | Path, obj: Any) -> None:
     """Atomically write ``obj`` as indented JSON."""
     text = json.dumps(obj, indent=2, sort_keys=False) + "\n"
     atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def record_timing(run_dir: str | Path, summary: dict) -> None:
+    """Append one training invocation's timing to ``run_dir/timing.json``."""
+    path = Path(run_dir) / TIMING
+    entries = read_timing(run_dir)
+    keys = ("compile_s", "run_s", "evals_done", "finished", "stopped_by")
+    entry = {k: summary.get(k) for k in keys}
+    entry |= {"date": _utc_now(), "device": versions()["device"]}
+    write_json(path, [*entries, entry])
+
+
+def read_timing(run_dir: str | Path) -> list[dict]:
+    """The invocations recorded by :func:`record_timing` (``[]`` if none, or unreadable)."""
+    path = Path(run_dir) / TIMING
+    try:
+        entries = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    return entries if isinstance(entries, list) else []
+
+
+def _utc_now() -> str:
+    import datetime
+
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
 def check_out_dir(path: str | Path, *, force: bool = False) -> None:

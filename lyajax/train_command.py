@@ -127,6 +127,7 @@ def _train_job(job: _Job, args: argparse.Namespace, resume: bool, deadline) -> b
         fingerprint=record["fingerprint"],
         logger=args.logger,
     )
+    runs.record_timing(run_dir, summary)
     if summary["finished"]:
         plotting.plot_run(run_dir)
     steps = summary["evals_done"] * record["steps_per_eval"]

@@ -303,6 +303,8 @@ def test_real_train_resume_bit_identical(tmp_path):
     part = tmp_path / "part"
     assert cli.main(base + ["--out", str(part), "--max-chunks", "1", "--checkpoint-secs", "0"]) == 0
     assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 0
+    timing = runs.read_timing(part)  # one record per invocation: stopped, then finished
+    assert [(t["evals_done"], t["finished"]) for t in timing] == [(1, False), (3, True)], timing
     a, b = runs.read_metrics(full / runs.METRICS), runs.read_metrics(part / runs.METRICS)
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)

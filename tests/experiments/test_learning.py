@@ -68,6 +68,8 @@ def test_quick_run_writes_curves_and_plot(tmp_path):
         assert len(c[m]["mean"]) == 2 and len(c[m]["final_per_seed"]) == 2
         assert c[m]["max_last_fifth"] >= min(c[m]["mean"])
     assert (tmp_path / "cmdp_point_circle_quick.png").stat().st_size > 10_000
+    t = run["training_s"]  # from the run's timing.json: one training invocation
+    assert t["invocations"] == 1 and t["run_s"] > 0 and t["compile_s"] > 0, t
     thesis = algos.loop_config("ppo", "point-circle").total_steps
     assert run["budget"] == {"steps": 1024, "thesis_steps": thesis, "reason": QUICK_REASON}
     md = (tmp_path / "cmdp_point_circle_quick.md").read_text()
