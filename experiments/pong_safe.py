@@ -14,11 +14,15 @@ maximum global steps is 2e7"). Evaluations: every 409 600 env steps (400 updates
 deterministic episodes of at most 27 000 steps (the env's ``eval_horizon``); the loop keeps
 whole chunks, so a run is 48 evaluations = 19 200 updates = 19 660 800 env steps per seed.
 
-``--quick`` is a CPU smoke run (1 seed, 2 envs x 8 steps, 16 env steps, evaluations of 4
-steps): it checks the plumbing only. One seed, because on the 2-core CPU development machine
-(jax 0.10.2, 2026-12-16) the quick program with 2 vmapped seeds stalled in 3 of 4 tries (all
-threads asleep, waiting for the first chunk's result), also with envs_jax's XLA:CPU flag
-set; 1 seed finished every time. Nothing of this experiment has run on a GPU yet.
+``--quick`` is a CPU smoke run (2 seeds, 2 envs x 8 steps, 16 env steps, evaluations of 4
+steps): it checks the plumbing only. On the 2-core CPU development machine (jax 0.10.2,
+2026-12-16) this 2-seed program used to stall (6 of 6 tries, earlier 3 of 4: all threads
+asleep, waiting for the first chunk's result, envs_jax's XLA:CPU flag set or not; 1 seed
+always finished). The cause was the vmapped init: the Nature CNN's orthogonal init made
+batched LAPACK QR calls, and two of them at once deadlock XLA:CPU's 2-thread intra-op pool.
+``lyajax.nets.orthogonal`` now runs those QRs one seed at a time (same numbers); since then
+6 of 6 tries finished (5 ``lyajax train`` runs and one ``--quick`` run of this module;
+docs/pong.md). Nothing of this experiment has run on a GPU yet.
 """
 
 from __future__ import annotations
@@ -64,14 +68,14 @@ QUICK = experiment(quick=True)
 
 
 def main(argv=None) -> int:
-    """``learning.main`` of the full experiment; ``--quick`` runs :data:`QUICK` on 1 seed
+    """``learning.main`` of the full experiment; ``--quick`` runs :data:`QUICK` on 2 seeds
     instead (the generic ``--quick`` loop of ``experiments.learning`` does not fit Pong)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--quick" not in argv:
         return learning.main(EXPERIMENT, argv)
     argv.remove("--quick")
     if "--seeds" not in argv:
-        argv += ["--seeds", "0"]
+        argv += ["--seeds", "0-1"]
     return learning.main(QUICK, argv)
 
 

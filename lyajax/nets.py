@@ -25,13 +25,44 @@ def activation(name: str) -> Callable[[jax.Array], jax.Array]:
     return ACTIVATIONS[name]
 
 
+def orthogonal(key: jax.Array, shape: Sequence[int], scale: float = 1.0) -> jax.Array:
+    """``jax.nn.initializers.orthogonal(scale)(key, shape, float32)``, one matrix at a time
+    under ``vmap``.
+
+    Under ``vmap`` (over seeds, over sweep points) the initializer's QR would become one
+    batched LAPACK call per layer. On XLA:CPU (jaxlib 0.10.2) a batched LAPACK call splits
+    its batch over the intra-op thread pool and blocks a pool thread until the parts are done
+    (``ParallelBatchMap``); two such calls at once on a 2-thread pool (a 2-core CPU) leave no
+    thread to do the parts, and the program never finishes (gdb: both ``tf_XLAEigen`` threads
+    in ``lapack_sgeqrf_ffi`` / ``lapack_sorgqr_ffi`` -> ``BlockingCounter::Wait``; docs/pong.md).
+    Here the batching rule maps over the batch with ``lax.map`` instead, so every QR has a
+    batch of one, which LAPACK runs inline. The values are bit-identical to the batched call
+    (same LAPACK routine per matrix; ``tests/lyajax/test_nets.py``).
+    """
+    init = jax.nn.initializers.orthogonal(scale=scale)
+    shape = tuple(int(n) for n in shape)
+
+    @jax.custom_batching.custom_vmap
+    def one(k):
+        return init(k, shape, jnp.float32)
+
+    @one.def_vmap
+    def _one_at_a_time(axis_size, in_batched, k):
+        del axis_size
+        if not in_batched[0]:
+            return one(k), False
+        return jax.lax.map(one, k), True
+
+    return one(key)
+
+
 def dense_init(key: jax.Array, n_in: int, n_out: int, init: str = "glorot", gain: float = 1.0):
     """One dense layer. ``init``: ``glorot`` (uniform, TF default, zero bias),
     ``orthogonal`` (baselines style, scaled by ``gain``, zero bias) or ``lecun``."""
     if init == "glorot":
         w = jax.nn.initializers.glorot_uniform()(key, (n_in, n_out), jnp.float32)
     elif init == "orthogonal":
-        w = jax.nn.initializers.orthogonal(scale=gain)(key, (n_in, n_out), jnp.float32)
+        w = orthogonal(key, (n_in, n_out), gain)
     elif init == "lecun":
         w = jax.nn.initializers.lecun_normal()(key, (n_in, n_out), jnp.float32)
     else:

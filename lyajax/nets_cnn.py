@@ -69,9 +69,8 @@ def init(
         raise ValueError(f"nets_cnn: input {in_shape} is too small for the Nature CNN")
     keys = jax.random.split(key, len(CONVS) + 1 + len(heads))
     conv, cin = [], c
-    ortho = jax.nn.initializers.orthogonal
     for k, (cout, size, _) in zip(keys, CONVS):
-        wk = ortho(scale=SQRT2)(k, (size, size, cin, cout), jnp.float32)
+        wk = nets.orthogonal(k, (size, size, cin, cout), SQRT2)
         conv.append({"w": wk, "b": jnp.zeros((cout,), jnp.float32)})
         cin = cout
     flat = conv_output_size(h) * conv_output_size(w) * cin

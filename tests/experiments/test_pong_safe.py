@@ -46,7 +46,7 @@ def test_quick_run_writes_curves(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     data = json.loads((tmp_path / "pong_safe_quick.json").read_text())
     run = data["runs"]["lppo"]
-    assert run["finished"] and run["seeds"] == [0]
+    assert run["finished"] and run["seeds"] == [0, 1]
     for m in pong_safe.METRICS:
         assert len(run["curves"][m]["mean"]) == 1
     assert (tmp_path / "pong_safe_quick.png").stat().st_size > 10_000
