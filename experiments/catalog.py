@@ -111,6 +111,7 @@ CMDP_CARTPOLE = six_cmdp(
     "cartpole-safe",
     "LSAC converges to (almost) zero safety cost at a higher return than SSAC; SSAC "
     "fails to find a safe policy (thesis Figs. 5-12, 5-13).",
+    extra={"lppo-recipe": ("lppo", "cartpole-safe", LPPO_RECIPE, None)},
 )
 CMDP_POINT_CIRCLE = six_cmdp(
     "cmdp_point_circle",
