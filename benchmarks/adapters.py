@@ -43,8 +43,11 @@ class Result:
 
 def _environment(record: dict) -> dict:
     """Device / versions / date in the ``environment_record`` layout, whatever the file."""
-    if "harness" in record:
-        return record["harness"]["environment"]
+    if "harness" in record:  # the harness's record; versions only the script saw (a peer's) added
+        env = record["harness"]["environment"]
+        own = record.get("environment", {}).get("versions", {})
+        extra = {k: v for k, v in own.items() if v and not env.get("versions", {}).get(k)}
+        return env | {"versions": env.get("versions", {}) | extra} if extra else env
     if "environment" in record:
         return record["environment"]
     meta = record.get("meta", {})
@@ -69,6 +72,8 @@ def versions_text(env: dict, suite: str) -> str:
         keep = [(k, s) for k, s in keep if k not in ("mujoco-mjx", "brax")]
     if suite not in ("offpolicy", "mjx-train"):  # the SB3 peer's versions
         keep = [(k, s) for k, s in keep if k not in ("stable-baselines3", "torch")]
+    if suite != "pong-env":  # the ale-py peer's version
+        keep = [(k, s) for k, s in keep if k != "ale-py"]
     return ", ".join(f"{short} {have[k]}" for k, short in keep)
 
 
@@ -92,9 +97,6 @@ def load(path: Path) -> Result:
     record = json.loads(path.read_text())
     suite = suite_of(path, record)
     env = _environment(record)
-    ale = record.get("environment", {}).get("versions", {}).get("ale-py")
-    if ale and suite == "pong-env":  # the peer's version: recorded by the script, not the harness
-        env = env | {"versions": env.get("versions", {}) | {"ale-py": ale}}
     rows = _rows(suite, record)
     return Result(
         file=path.name,
