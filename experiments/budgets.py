@@ -67,9 +67,15 @@ def note_training(run_dir: Path, steps: int | None, reason: str | None, time_lim
 def record(
     run_dir: Path, config: dict, declared: int | None, finished: bool, reached: int | None
 ) -> dict:
-    """The ``budget`` object of a run: ``steps``, ``thesis_steps``, ``reason``."""
+    """The ``budget`` object of a run: ``steps``, ``thesis_steps``, ``reason``.
+
+    ``steps`` is what the run was configured to train (its ``--steps``, else the loop
+    config's ``total_steps`` saved in ``config.json``, which an older library default may
+    have set), so a run trained before a default changed is reported as it ran.
+    """
     thesis = thesis_steps(config["algo"], config["env"], declared)
-    steps = config["steps"] if config.get("steps") is not None else thesis
+    saved_total = config.get("config", {}).get("train", {}).get("total_steps")
+    steps = next((s for s in (config.get("steps"), saved_total) if s is not None), thesis)
     saved = read(run_dir)
     reason = saved.get("reason") if saved.get("steps") == config.get("steps") else None
     if reason is None and not finished and saved.get("stopped_by") == "--time-limit":

@@ -2,9 +2,10 @@
 record each; every record has a thin entry module of its name
 (``python -m experiments.<name> [--quick]``, see :mod:`experiments.learning`).
 
-Settings not written here are the library defaults: the agent modules' loop configs are
-the thesis budgets (1e6 env steps on the MJX tasks, with the command line's parallel envs
-per seed there), 10 seeds (``--seeds 0-9``).
+Settings not written here are the library defaults: the agent modules' loop configs with
+the thesis budget of each env (:mod:`lyajax.thesis_budgets`: 6e5 env steps on CartPole, 1e6
+on Point-Circle, Ant-Safe and Car, 1e7 on HalfCheetah-Safe and the Quadrotor; the command
+line's parallel envs per seed on the MJX tasks), 10 seeds (``--seeds 0-9``).
 """
 
 from __future__ import annotations

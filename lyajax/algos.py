@@ -8,8 +8,9 @@ dataclass, ``default_config(env_name) -> Config`` (thesis tables) and
 
 Loop defaults. Off-policy: the code's k = 100 env steps and m = 50 gradient steps of batch
 256 per iteration (notes §1.0); LSAC and LDDPG add the edge buffer D_c of 1e6 transitions,
-ready above 256 (notes §1.4; LDDPG takes LSAC's edge rule); LSAC, LDDPG and SSAC train
-6e5 env steps on CartPole (notes §2.2) and 1e6 elsewhere (notes §2.3-2.5 vary). On-policy:
+ready above 256 (notes §1.4; LDDPG takes LSAC's edge rule). Every algorithm trains the
+thesis's budget of its env (:mod:`lyajax.thesis_budgets`: 6e5 env steps on CartPole, 1e7 on
+HalfCheetah and Quadrotor, ...; §5-1), envs without one the config class's. On-policy:
 2048 transitions per update (baselines PPO2, notes §1.6); CPO and LCPO the code's 10 000
 env steps per iteration, 10 envs x 1000 steps (notes §1.8). On costly envs (MJX tasks,
 ``brax:`` envs) the off-policy loop collects with 20 envs and the on-policy loop with 32
@@ -25,6 +26,7 @@ from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
+from lyajax import thesis_budgets
 from lyajax.train import defaults
 
 _MODULES = {
@@ -42,23 +44,18 @@ _MODULES = {
 }
 
 
-def safe_budget(env_name: str) -> int:
-    """Env steps of the safe off-policy runs: 6e5 on CartPole (notes §2.2), else 1e6."""
-    return 600_000 if "cartpole" in env_name else 1_000_000
-
-
-_EDGE = {"total_steps": safe_budget, "edge_buffer_size": 1_000_000, "edge_min_size": 256}
+_EDGE = {"edge_buffer_size": 1_000_000, "edge_min_size": 256}
 _TRUST_REGION = {"num_envs": 10, "unroll_length": 1000}
 
 #: Loop settings per algorithm that differ from the loop config's own defaults (module
-#: docstring). A callable value is called with the env name.
+#: docstring), applied over the thesis budget of the env.
 LOOP_DEFAULTS: dict[str, dict[str, Any]] = {
     "lac": {},
     "sac": {},
     "ddpg": {},
     "lsac": _EDGE,
     "lddpg": _EDGE,
-    "ssac": {"total_steps": safe_budget},
+    "ssac": {},
     "ppo": {},
     "lppo": {},
     "sppo": {},
@@ -92,6 +89,8 @@ def loop_config(name: str, env_name: str, *, costly: bool = False, pixels: bool 
     ``pixels``: a pixel env (``pong``, ``pong-safe``): the on-policy loop is the Atari one.
     """
     family = module(name).FAMILY
-    fields = {k: v(env_name) if callable(v) else v for k, v in LOOP_DEFAULTS[name].items()}
+    steps = thesis_budgets.thesis_steps(env_name)
+    fields = {} if steps is None else {"total_steps": steps}
+    fields |= LOOP_DEFAULTS[name]
     extra = {"pixels": True} if pixels and family == "on_policy" else {}
     return _LOOPS[family](costly, **extra, **fields)

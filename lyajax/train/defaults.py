@@ -28,7 +28,8 @@ weighs (gamma lambda)^T = 0.02 at the fragment's start instead of 0.14 at T = 32
 
 Pixel envs (``pong``, ``pong-safe``; :data:`ATARI_LOOP`): the original code's Atari loop
 (notes §1.6: 128 steps per env and update, as many envs as CPUs, 2e7 env steps) with 8
-envs, so 1024 transitions per update; 2e7 env steps per seed (thesis §5-1-5) and an
+envs, so 1024 transitions per update (the budget, 2e7 env steps per seed, is the thesis's:
+:mod:`lyajax.thesis_budgets`), and an
 evaluation of 8 episodes every 409 600 env steps (400 updates). Fields set by the table or
 the user win.
 
@@ -50,8 +51,7 @@ ON_POLICY_ENVS = 32
 ON_POLICY_UNROLL = 64
 #: The on-policy loop on pixel envs (module docstring).
 ATARI_LOOP = {
-    "num_envs": 8, "unroll_length": 128, "total_steps": 20_000_000,
-    "eval_every": 409_600, "eval_episodes": 8,
+    "num_envs": 8, "unroll_length": 128, "eval_every": 409_600, "eval_episodes": 8,
 }  # fmt: skip
 
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from lyajax import algos, cli
+from lyajax import algos, cli, thesis_budgets
 from lyajax.agents import ppo
 from lyajax.train import defaults
 from lyajax.train.off_policy import OffPolicyConfig
@@ -46,7 +46,18 @@ def test_the_command_line_calls_mjx_and_brax_envs_costly(name):
 
 @pytest.mark.parametrize("name", ("cartpole-cost", "point-circle", "quadrotor-cost"))
 def test_the_command_line_keeps_classic_envs_single(name):
-    assert cli._default_configs("lac", algos.module("lac"), name)["train"] == OffPolicyConfig()
+    thesis = OffPolicyConfig(total_steps=thesis_budgets.thesis_steps(name))
+    assert cli._default_configs("lac", algos.module("lac"), name)["train"] == thesis
+
+
+def test_envs_outside_the_thesis_keep_the_config_class_budget():
+    assert thesis_budgets.thesis_steps("brax:ant") is None
+    sac = cli._default_configs("sac", algos.module("sac"), "brax:ant")["train"]
+    ppo_ = cli._default_configs("ppo", algos.module("ppo"), "brax:ant")["train"]
+    assert sac.total_steps == OffPolicyConfig().total_steps
+    assert ppo_.total_steps == OnPolicyConfig().total_steps
+    # the task is the name's part before its first "-": car is not cartpole
+    assert thesis_budgets.thesis_steps("car") != thesis_budgets.thesis_steps("cartpole-safe")
 
 
 def test_every_algorithm_has_one_row_of_loop_defaults():
@@ -65,9 +76,12 @@ def test_loop_defaults_keep_each_algorithms_own_fields():
     for name in ("lsac", "lddpg"):  # the edge buffer D_c (notes §1.4)
         tc = algos.loop_config(name, "ant-safe", costly=True)
         assert (tc.edge_buffer_size, tc.edge_min_size) == (1_000_000, 256)
-    for name in ("lsac", "lddpg", "ssac"):  # 6e5 env steps on CartPole, else 1e6
+    for name in algos.names():  # the thesis budget of the env, whatever the algorithm (§5-1)
         assert algos.loop_config(name, "cartpole-safe").total_steps == 600_000
         assert algos.loop_config(name, "ant-safe", costly=True).total_steps == 1_000_000
+        assert algos.loop_config(name, "halfcheetah-safe", costly=True).total_steps == 10**7
+        assert algos.loop_config(name, "fetch-reach", costly=True).total_steps == 300_000
+        assert algos.loop_config(name, "car").total_steps == 1_000_000
     for name in ("ppo", "lppo", "sppo"):
         tc = algos.loop_config(name, "ant-safe", costly=True)
         assert (tc.num_envs, tc.unroll_length) == (32, 64)
