@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -202,39 +204,66 @@ VMAP_SUBPROCESS_TIMEOUT_S, VMAP_SUBPROCESS_ATTEMPTS = 300, 3
 
 
 def test_jit_vmap_over_1024_envs_matches_single(h):
-    """MJX envs run this check in a fresh process, retried on a timeout: on XLA:CPU
-    (jaxlib 0.10.2, 2 cores) the batched LAPACK Cholesky of MJX's solver sometimes blocks
-    forever (``lapack_spotrf_ffi`` -> ``ParallelBatchMap`` -> ``BlockingCounter::Wait``,
+    """MJX envs run the 1024-env program in a fresh process, retried on a timeout: on
+    XLA:CPU (jaxlib 0.10.2, 2 cores) the batched LAPACK Cholesky of MJX's solver sometimes
+    blocks forever (``lapack_spotrf_ffi`` -> ``ParallelBatchMap`` -> ``BlockingCounter::Wait``,
     seen with gdb in this test; README "Known problems"). ``envs_jax.xla_cpu`` now avoids
     that block with an XLA flag (regression test: ``test_xla_cpu.py``); this guard stays as a
     safety net. A hang is the library's, not an assertion failure, so it is retried; an
-    assertion failure in the subprocess fails."""
+    assertion failure in the subprocess fails. The subprocess writes the batched rows it
+    checked; the single-env reset + step they must equal run here, with this harness's
+    jitted functions (the other contract tests compile them anyway; the single-env programs
+    have no batched LAPACK), so the subprocess compiles only the batched program."""
     if not getattr(h.default_env.unwrapped, "costly_reset", False):
-        check_vmap_matches_single(h)
+        compare_with_single(h, *batched_rows(h))
         return
-    cmd = [sys.executable, __file__, h.name]
     for _ in range(VMAP_SUBPROCESS_ATTEMPTS):
-        try:
-            done = subprocess.run(cmd, capture_output=True, timeout=VMAP_SUBPROCESS_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            continue
-        assert done.returncode == 0, done.stderr.decode()[-3000:]
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "rows.npz"
+            cmd = [sys.executable, __file__, h.name, str(path)]
+            try:
+                done = subprocess.run(cmd, capture_output=True, timeout=VMAP_SUBPROCESS_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                continue
+            assert done.returncode == 0, done.stderr.decode()[-3000:]
+            with np.load(path) as z:
+                rows = [[z[f"row{i}_{j}"] for j in range(int(z["leaves"]))] for i in ROWS]
+                compare_with_single(h, jax.random.wrap_key_data(z["keys"]), z["actions"], rows)
         return
     pytest.fail(f"{h.name}: the vmap check hung {VMAP_SUBPROCESS_ATTEMPTS} times")
 
 
-def check_vmap_matches_single(h):
-    """1024 vmapped reset + step in one program equal the single-env jitted functions."""
+#: The rows of the batched program compared with single-env calls: the first and the last.
+ROWS = (0, NUM_ENVS - 1)
+
+
+def batched_rows(h):
+    """1024 vmapped reset + step in one program: shapes, finiteness, non-negative costs.
+
+    Returns:
+        ``(keys, actions, rows)``: the keys and actions of ``ROWS``, and for each of those
+        rows the leaves of its batched next state (``jax.tree.leaves`` order).
+    """
     keys, actions, nxt = h.batched(jax.random.key(11), h.params)
     assert nxt.obs.shape == (NUM_ENVS, h.env.obs_size)
     assert nxt.reward.shape == nxt.terminated.shape == (NUM_ENVS,)
     assert np.all(np.isfinite(np.asarray(nxt.obs)))
     assert np.all(np.asarray(nxt.cost) >= 0) and np.all(np.asarray(nxt.safety_cost) >= 0)
-    for i in (0, NUM_ENVS - 1):
-        single = h.step(keys[i], h.reset(keys[i], h.params), actions[i], h.params)
-        batched = jax.tree.map(lambda x: x[i], nxt)
-        for a, b in zip(jax.tree.leaves(single), jax.tree.leaves(batched)):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5)
+    idx = np.asarray(ROWS)
+    rows = [[np.asarray(x[i]) for x in jax.tree.leaves(nxt)] for i in ROWS]
+    return keys[idx], np.asarray(actions)[idx], rows
+
+
+def compare_with_single(h, keys, actions, rows):
+    """The batched rows equal the single-env jitted reset + step from the same key/action."""
+    for k, row in enumerate(ROWS):
+        single = h.step(keys[k], h.reset(keys[k], h.params), actions[k], h.params)
+        leaves = jax.tree.leaves(single)
+        assert len(leaves) == len(rows[k])
+        for a, b in zip(leaves, rows[k]):
+            np.testing.assert_allclose(
+                np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5, err_msg=f"row {row}"
+            )
 
 
 def test_nan_action_terminates_with_flag(h):
@@ -261,5 +290,12 @@ def test_disturbance_direction_matches_disturbance_shape(h):
     assert jnp.shape(direction) == jnp.shape(h.params.disturbance)
 
 
-if __name__ == "__main__":  # the MJX vmap check in its own process (see its test)
-    check_vmap_matches_single(Harness(sys.argv[1]))
+if __name__ == "__main__":  # the MJX batched program in its own process (see its test)
+    _keys, _actions, _rows = batched_rows(Harness(sys.argv[1]))
+    np.savez(
+        sys.argv[2],
+        keys=np.asarray(jax.random.key_data(_keys)),
+        actions=_actions,
+        leaves=len(_rows[0]),
+        **{f"row{i}_{j}": leaf for i, row in zip(ROWS, _rows) for j, leaf in enumerate(row)},
+    )
