@@ -284,6 +284,18 @@ TINY = ["--set", "hidden=16,16", "--set", "eval_every=500", "--set", "warmup_ste
         "--set", "env.max_steps=50"]  # fmt: skip
 
 
+def subprocess_env() -> dict:
+    """Environment of the ``lyajax train`` subprocesses: CPU, and XLA:CPU's LLVM at -O0.
+
+    These tests check process plumbing (the compile cache, signals, resume) by comparing
+    runs with each other bit for bit, each compiled under the same flags; a tiny run's
+    compile is most of its cost, and -O0 halves it (a fresh 2-seed SAC run: 51 s -> 21 s
+    on 2 CPU cores) without touching the HLO the runs are built from.
+    """
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
+    return {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags.strip()}
+
+
 @pytest.mark.slow
 def test_real_train_resume_bit_identical(tmp_path):
     """SAC on cartpole-cost, 2 seeds x 1500 steps: files, then stop+resume == uninterrupted.
@@ -354,7 +366,7 @@ def test_compile_cache_is_reused_across_processes(tmp_path, capsys):
     cache = tmp_path / "xla"
     cmd = [sys.executable, "-m", "lyajax.cli", "train", "--algo", "sac", "--env", "cartpole-cost"]
     cmd += ["--steps", "1000", "--no-progress", "--compile-cache", str(cache)] + TINY
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    env = subprocess_env()
     for name in ("a", "b"):
         done = subprocess.run(cmd + ["--out", str(tmp_path / name)], env=env, capture_output=True)
         assert done.returncode == 0, done.stderr.decode()[-2000:]

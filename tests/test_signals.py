@@ -4,13 +4,13 @@ A tiny SAC run on cartpole-cost (2 seeds, 20 chunks) in a subprocess gets the si
 its metrics show two finished chunks. It must stop with the documented exit status, a
 checkpoint and the resume command (SIGKILL: with whatever checkpoint it had), and the
 resumed run must equal the uninterrupted one bit for bit. The subprocesses share a
-compile cache, so only the first one compiles (about 12 s on 2 CPU cores). SIGUSR1 takes
+compile cache, so only the first one compiles (XLA:CPU's LLVM at -O0 for all of them,
+``tests.test_cli.subprocess_env``: about 20 s on 2 CPU cores instead of 50 s). SIGUSR1 takes
 the same path as SIGTERM; ``test_resume`` checks it in-process.
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from lyajax import runs
-from tests.test_cli import TINY
+from tests.test_cli import TINY, subprocess_env
 
 STEPS = ["--steps", "10000", "--seeds", "0,1"]  # 20 chunks of 500 steps
 EXPECTED = {signal.SIGTERM: 143, signal.SIGINT: 130, signal.SIGKILL: -9}
@@ -74,7 +74,7 @@ def test_signals_at_random_chunks_five_times_each(tmp_path):
 def _signals_then_resume(tmp_path, rounds: int) -> None:
     """Each signal ``rounds`` times (after chunk 2, then at random chunks 1-15)."""
     rng = np.random.default_rng(0)
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    env = subprocess_env()
     cache = tmp_path / "xla"
     base = ["--algo", "sac", "--env", "cartpole-cost", *STEPS, *TINY]
     full = tmp_path / "full"
