@@ -65,6 +65,14 @@ class Harness:
             return keys, actions, nxt
 
         self.batched = jax.jit(reset_act_step)
+        self._reset_shapes = None
+
+    def reset_shapes(self):
+        """``jax.eval_shape`` of reset, traced once per harness and shared by the tests that
+        only trace (an MJX reset trace takes up to 15 s: fetch-reach's 32 collision pairs)."""
+        if self._reset_shapes is None:
+            self._reset_shapes = jax.eval_shape(self.env.reset, jax.random.key(1), self.params)
+        return self._reset_shapes
 
     def rollout(self, key, num_steps):
         """Python loop of jitted steps with random actions; stops at the episode end."""
@@ -128,7 +136,7 @@ def test_static_attributes(h_traced):
 def test_reset_and_step_shapes_dtypes_and_tree_match(h_traced):
     h = h_traced
     key = jax.random.key(1)
-    state = jax.eval_shape(h.env.reset, key, h.params)
+    state = h.reset_shapes()
     action = jax.eval_shape(lambda k: sample_action(h.env, k), key)
     nxt = jax.eval_shape(h.env.step, key, state, action, h.params)
     assert state.obs.shape == (h.env.obs_size,) and state.obs.dtype == jnp.float32
@@ -278,7 +286,7 @@ def test_nan_action_terminates_with_flag(h):
 
 def test_wrong_action_shape_raises_value_error(h_traced):
     h, key = h_traced, jax.random.key(0)
-    state = jax.eval_shape(h.env.reset, key, h.params)
+    state = h.reset_shapes()
     with pytest.raises(ValueError, match="action"):  # raised at trace time: no compile needed
         jax.eval_shape(h.env.step, key, state, jnp.zeros(h.env.action_size + 1), h.params)
 
