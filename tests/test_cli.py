@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import types
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -294,6 +295,24 @@ def subprocess_env() -> dict:
     """
     flags = os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
     return {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags.strip()}
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli_main_in_subprocess(argvs: list[list[str]], tmp_path: Path) -> list[int]:
+    """``lyajax.cli.main(argv)`` for each argv in turn, in ONE fresh process with
+    :func:`subprocess_env`: the calls share that process's build cache and compiled programs
+    as they would in this one. Returns their exit codes."""
+    out = tmp_path / "cli_main_rcs.json"
+    code = (
+        "import json, sys; from lyajax import cli; argvs = json.loads(sys.argv[1]); "
+        "open(sys.argv[2], 'w').write(json.dumps([cli.main(a) for a in argvs]))"
+    )
+    cmd = [sys.executable, "-c", code, json.dumps(argvs), str(out)]
+    done = subprocess.run(cmd, cwd=REPO, env=subprocess_env(), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(out.read_text())
 
 
 @pytest.mark.slow

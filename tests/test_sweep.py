@@ -9,6 +9,7 @@ import pytest
 
 import envs_jax
 from lyajax import cli, runs, sweep
+from tests.test_cli import cli_main_in_subprocess
 
 TINY = [
     "eval_every=500",
@@ -21,11 +22,15 @@ TINY = [
 ]
 
 
-def _train(out, *extra, seeds="0"):
+def _argv(out, *extra, seeds="0"):
     argv = ["train", "--algo", "lac", "--env", "cartpole-cost", "--steps", "1000"]
     argv += ["--seeds", seeds, "--out", str(out), "--no-progress"]
     argv += [x for s in TINY for x in ("--set", s)]
-    return cli.main([*argv, *extra])
+    return [*argv, *extra]
+
+
+def _train(out, *extra, seeds="0"):
+    return cli.main(_argv(out, *extra, seeds=seeds))
 
 
 def test_parse_and_classify():
@@ -70,9 +75,18 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
     """A 2 x 3 grid (agent hparam x env param) in one program: every point's rows equal the
     run of that point alone, bit for bit. Both are vmapped 6 wide (the single-point runs
     over seeds 0-5, compared on seed 0): XLA's CPU kernels change the last bits with the
-    vmapped width, not with the other members' values."""
+    vmapped width, not with the other members' values. The seven runs are ``cli.main``
+    calls in one fresh process (``tests.test_cli.cli_main_in_subprocess``: XLA:CPU's LLVM
+    at -O0 for all of them, so their two programs compile in about half the time)."""
     grid = ["--sweep", "alpha3=0.5,1.0", "--sweep", "env.gravity=9.8,10,11"]
-    assert _train(tmp_path / "grid", *grid) == 0
+    cache = ["--compile-cache", str(tmp_path / "cache")]  # the six singles: one program
+    points = [(a, g) for a in ("0.5", "1.0") for g in ("9.8", "10", "11")]
+    argvs = [_argv(tmp_path / "grid", *grid)] + [
+        _argv(tmp_path / f"s{k}", "--sweep", f"alpha3={a}", "--sweep", f"env.gravity={g}",
+              *cache, seeds="0-5")
+        for k, (a, g) in enumerate(points)
+    ]  # fmt: skip
+    assert cli_main_in_subprocess(argvs, tmp_path) == [0] * (1 + len(points))
     table = runs.read_metrics(tmp_path / "grid" / runs.METRICS)
     record = runs.read_config(tmp_path / "grid")
     assert record["sweep"]["kinds"] == {"alpha3": "traced", "env.gravity": "traced"}
@@ -80,10 +94,7 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
         p.name for p in (tmp_path / "grid").iterdir()
     }
     assert sorted(set(table["sweep"].astype(int))) == list(range(6))
-    cache = ["--compile-cache", str(tmp_path / "cache")]  # the six singles: one program
-    for k, (a, g) in enumerate([(a, g) for a in ("0.5", "1.0") for g in ("9.8", "10", "11")]):
-        one = ["--sweep", f"alpha3={a}", "--sweep", f"env.gravity={g}", *cache]
-        assert _train(tmp_path / f"s{k}", *one, seeds="0-5") == 0
+    for k in range(len(points)):
         single = runs.read_metrics(tmp_path / f"s{k}" / runs.METRICS)
         rows, mine = table["sweep"] == k, single["seed"] == 0
         names = [n for n in single if n not in ("seed", "env_steps", "sweep")]
