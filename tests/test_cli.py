@@ -315,25 +315,46 @@ def cli_main_in_subprocess(argvs: list[list[str]], tmp_path: Path) -> list[int]:
     return json.loads(out.read_text())
 
 
-@pytest.mark.slow
-def test_real_train_resume_bit_identical(tmp_path):
-    """SAC on cartpole-cost, 2 seeds x 1500 steps: files, then stop+resume == uninterrupted.
+REAL_SAC = ["train", "--algo", "sac", "--env", "cartpole-cost", "--steps", "1500"]
+REAL_SAC += ["--no-progress"] + TINY
+#: The companions of seed 0 in ``test_real_seed_depends_on_count_not_companions``.
+SEED_SETS = ("0,1", "1,0", "0,2")
 
-    One compile serves the three calls (same request => cached program in-process).
-    """
-    base = ["train", "--algo", "sac", "--env", "cartpole-cost", "--seeds", "0-1"]
-    base += ["--steps", "1500", "--no-progress"] + TINY
-    assert cli.main(base + ["--out", str(tmp_path / "full")]) == 0
-    full = tmp_path / "full"
+
+@pytest.fixture(scope="module")
+def real_sac(tmp_path_factory):
+    """``(root, exit codes)`` of the real SAC runs of the two tests below: uninterrupted,
+    stopped after one chunk, resumed, then seed 0 beside three companions. One build request
+    (seed lists do not enter it), so one compile serves all six ``cli.main`` calls; they run
+    in one fresh process (:func:`cli_main_in_subprocess`, XLA:CPU's LLVM at -O0) and both
+    tests compare those runs with each other bit for bit."""
+    root = tmp_path_factory.mktemp("real_sac")
+    part = root / "part"
+    stop = ["--max-chunks", "1", "--checkpoint-secs", "0"]
+    argvs = [
+        REAL_SAC + ["--seeds", "0-1", "--out", str(root / "full")],
+        REAL_SAC + ["--seeds", "0-1", "--out", str(part), *stop],
+        ["train", "--resume", str(part), "--no-progress"],
+    ]
+    argvs += [
+        REAL_SAC + ["--seeds", s, "--out", str(root / s.replace(",", "_"))] for s in SEED_SETS
+    ]
+    return root, cli_main_in_subprocess(argvs, root)
+
+
+@pytest.mark.slow
+def test_real_train_resume_bit_identical(real_sac):
+    """SAC on cartpole-cost, 2 seeds x 1500 steps: files, then stop+resume == uninterrupted."""
+    root, rcs = real_sac
+    assert rcs[:3] == [0, 0, 0]  # full run; stopped after one chunk; resumed
+    full = root / "full"
     for name in runs.RUN_FILES:
         assert (full / name).stat().st_size > 0, name
     table = runs.read_metrics(full / runs.METRICS)
     for col in ("eval/cost", "eval/return", "eval/length", "train/critic_loss"):
         assert col in table and np.isfinite(table[col]).all(), col
     np.testing.assert_array_equal(table["env_steps"], [500, 500, 1000, 1000, 1500, 1500])
-    part = tmp_path / "part"
-    assert cli.main(base + ["--out", str(part), "--max-chunks", "1", "--checkpoint-secs", "0"]) == 0
-    assert cli.main(["train", "--resume", str(part), "--no-progress"]) == 0
+    part = root / "part"
     timing = runs.read_timing(part)  # one record per invocation: stopped, then finished
     assert [(t["evals_done"], t["finished"]) for t in timing] == [(1, False), (3, True)], timing
     a, b = runs.read_metrics(full / runs.METRICS), runs.read_metrics(part / runs.METRICS)
@@ -346,20 +367,17 @@ def test_real_train_resume_bit_identical(tmp_path):
 
 
 @pytest.mark.slow
-def test_real_seed_depends_on_count_not_companions(tmp_path):
+def test_real_seed_depends_on_count_not_companions(real_sac):
     """SAC: seed 0 of --seeds 0,1 == of --seeds 1,0 == of --seeds 0,2, bit for bit.
 
-    Same build request and seed count as the test above: its compiled program is reused.
     (Alone or among 3 seeds the numbers differ in the last bits from the first evaluations
     on: the batch size changes XLA's matmul kernels; README "Command line".)
     """
-    base = ["train", "--algo", "sac", "--env", "cartpole-cost", "--steps", "1500"]
-    base += ["--no-progress"] + TINY
+    root, rcs = real_sac
+    assert rcs[3:] == [0] * len(SEED_SETS)
     tables = {}
-    for seeds in ("0,1", "1,0", "0,2"):
-        out = tmp_path / seeds.replace(",", "_")
-        assert cli.main(base + ["--seeds", seeds, "--out", str(out)]) == 0
-        table = runs.read_metrics(out / runs.METRICS)
+    for seeds in SEED_SETS:
+        table = runs.read_metrics(root / seeds.replace(",", "_") / runs.METRICS)
         tables[seeds] = {k: v[table["seed"] == 0] for k, v in table.items()}
     assert np.isfinite(tables["0,1"]["train/critic_loss"]).all()
     for seeds in ("1,0", "0,2"):
