@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import types
 from pathlib import Path
 from typing import NamedTuple
@@ -300,19 +301,56 @@ def subprocess_env() -> dict:
 REPO = Path(__file__).resolve().parents[1]
 
 
-def cli_main_in_subprocess(argvs: list[list[str]], tmp_path: Path) -> list[int]:
-    """``lyajax.cli.main(argv)`` for each argv in turn, in ONE fresh process with
-    :func:`subprocess_env`: the calls share that process's build cache and compiled programs
-    as they would in this one. Returns their exit codes."""
-    out = tmp_path / "cli_main_rcs.json"
-    code = (
-        "import json, sys; from lyajax import cli; argvs = json.loads(sys.argv[1]); "
-        "open(sys.argv[2], 'w').write(json.dumps([cli.main(a) for a in argvs]))"
+class CliProcess:
+    """``lyajax.cli.main`` in ONE fresh process with :func:`subprocess_env`, called from here
+    one argv at a time (assertions can go between the calls): the calls share that process's
+    build cache and compiled programs as they would share this one's. Its output goes to a
+    temporary file, shown when the process dies."""
+
+    CODE = (
+        "import json, os, sys\n"
+        "proto = os.fdopen(os.dup(1), 'w')\n"  # exit codes on the real stdout
+        "os.dup2(2, 1)\n"  # everything the CLI prints: stderr
+        "from lyajax import cli\n"
+        "for line in sys.stdin:\n"
+        "    proto.write(json.dumps(cli.main(json.loads(line))) + '\\n')\n"
+        "    proto.flush()\n"
     )
-    cmd = [sys.executable, "-c", code, json.dumps(argvs), str(out)]
-    done = subprocess.run(cmd, cwd=REPO, env=subprocess_env(), capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return json.loads(out.read_text())
+
+    def __enter__(self):
+        self.err = tempfile.TemporaryFile("w+")
+        cmd = [sys.executable, "-c", self.CODE]
+        pipe = subprocess.PIPE
+        self.proc = subprocess.Popen(
+            cmd, cwd=REPO, env=subprocess_env(), stdin=pipe, stdout=pipe, stderr=self.err, text=True
+        )
+        return self
+
+    def main(self, argv: list[str]) -> int:
+        """The exit code of ``cli.main(argv)`` in the process."""
+        self.proc.stdin.write(json.dumps(argv) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            self.proc.wait(timeout=60)
+            self.err.seek(0)
+            raise AssertionError(f"cli.main process died:\n{self.err.read()[-3000:]}")
+        return json.loads(line)
+
+    def __exit__(self, *exc):
+        self.proc.stdin.close()
+        try:
+            self.proc.wait(timeout=60)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            self.err.close()
+
+
+def cli_main_in_subprocess(argvs: list[list[str]]) -> list[int]:
+    """Exit codes of ``cli.main(argv)`` for each argv in turn, in one :class:`CliProcess`."""
+    with CliProcess() as proc:
+        return [proc.main(argv) for argv in argvs]
 
 
 REAL_SAC = ["train", "--algo", "sac", "--env", "cartpole-cost", "--steps", "1500"]
@@ -326,7 +364,7 @@ def real_sac(tmp_path_factory):
     """``(root, exit codes)`` of the real SAC runs of the two tests below: uninterrupted,
     stopped after one chunk, resumed, then seed 0 beside three companions. One build request
     (seed lists do not enter it), so one compile serves all six ``cli.main`` calls; they run
-    in one fresh process (:func:`cli_main_in_subprocess`, XLA:CPU's LLVM at -O0) and both
+    in one fresh process (:class:`CliProcess`, XLA:CPU's LLVM at -O0) and both
     tests compare those runs with each other bit for bit."""
     root = tmp_path_factory.mktemp("real_sac")
     part = root / "part"
@@ -339,7 +377,7 @@ def real_sac(tmp_path_factory):
     argvs += [
         REAL_SAC + ["--seeds", s, "--out", str(root / s.replace(",", "_"))] for s in SEED_SETS
     ]
-    return root, cli_main_in_subprocess(argvs, root)
+    return root, cli_main_in_subprocess(argvs)
 
 
 @pytest.mark.slow

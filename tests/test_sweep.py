@@ -9,7 +9,7 @@ import pytest
 
 import envs_jax
 from lyajax import cli, runs, sweep
-from tests.test_cli import cli_main_in_subprocess
+from tests.test_cli import CliProcess, cli_main_in_subprocess
 
 TINY = [
     "eval_every=500",
@@ -86,7 +86,7 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
               *cache, seeds="0-5")
         for k, (a, g) in enumerate(points)
     ]  # fmt: skip
-    assert cli_main_in_subprocess(argvs, tmp_path) == [0] * (1 + len(points))
+    assert cli_main_in_subprocess(argvs) == [0] * (1 + len(points))
     table = runs.read_metrics(tmp_path / "grid" / runs.METRICS)
     record = runs.read_config(tmp_path / "grid")
     assert record["sweep"]["kinds"] == {"alpha3": "traced", "env.gravity": "traced"}
@@ -107,21 +107,27 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
 
 
 def test_static_field_runs_groups_and_merges_resumably(tmp_path):
+    """Two static groups of two traced points: stop inside group 0, resume, merge. The
+    ``cli.main`` calls run in one fresh process (``tests.test_cli.CliProcess``: XLA:CPU's LLVM
+    at -O0, so the two groups' programs compile in about half the time; the resume reuses
+    group 0's program as it would here)."""
     out = tmp_path / "r"
     items = ["--sweep", "lyapunov=value,cost", "--sweep", "alpha3=0.5,0.8"]
-    assert _train(out, *items, "--max-chunks", "1") == 0  # stops inside group 0
-    assert (out / "group-0" / runs.CHECKPOINT).is_file()
-    assert not (out / "group-1" / runs.METRICS).exists()
-    assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0
-    parent = json.loads((out / runs.CONFIG).read_text())
-    assert parent["groups"] == 2 and parent["sweep"]["kinds"]["lyapunov"] == "static"
-    table = runs.read_metrics(out / runs.METRICS)
-    assert sorted(set(table["sweep"].astype(int))) == [0, 1, 2, 3]
-    g1 = runs.read_metrics(out / "group-1" / runs.METRICS)
-    assert sorted(set(g1["sweep"].astype(int))) == [2, 3]  # global grid indices
-    for g in ("group-0", "group-1"):
-        assert (out / g / runs.PARAMS).is_file()
-    assert cli.main(["train", "--resume", str(out), "--no-progress"]) == 0  # finished: no-op
+    resume = ["train", "--resume", str(out), "--no-progress"]
+    with CliProcess() as proc:
+        assert proc.main(_argv(out, *items, "--max-chunks", "1")) == 0  # stops inside group 0
+        assert (out / "group-0" / runs.CHECKPOINT).is_file()
+        assert not (out / "group-1" / runs.METRICS).exists()
+        assert proc.main(resume) == 0
+        parent = json.loads((out / runs.CONFIG).read_text())
+        assert parent["groups"] == 2 and parent["sweep"]["kinds"]["lyapunov"] == "static"
+        table = runs.read_metrics(out / runs.METRICS)
+        assert sorted(set(table["sweep"].astype(int))) == [0, 1, 2, 3]
+        g1 = runs.read_metrics(out / "group-1" / runs.METRICS)
+        assert sorted(set(g1["sweep"].astype(int))) == [2, 3]  # global grid indices
+        for g in ("group-0", "group-1"):
+            assert (out / g / runs.PARAMS).is_file()
+        assert proc.main(resume) == 0  # finished: no-op
 
 
 def test_eval_refuses_a_swept_run_by_name(tmp_path):
