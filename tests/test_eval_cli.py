@@ -9,6 +9,7 @@ import shutil
 import pytest
 
 from lyajax import cli
+from tests.test_cli import cli_main_in_subprocess
 
 TINY = ["--set", "actor_hidden=16,16", "--set", "lyapunov_hidden=16,16",
         "--set", "eval_every=500", "--set", "warmup_steps=200", "--set", "eval_episodes=2",
@@ -18,10 +19,12 @@ TINY = ["--set", "actor_hidden=16,16", "--set", "lyapunov_hidden=16,16",
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
+    """A tiny trained LAC run, trained in a fresh process (``tests.test_cli.CliProcess``:
+    XLA:CPU's LLVM at -O0 halves its compile); the eval tests read only its files."""
     out = tmp_path_factory.mktemp("eval") / "lac"
     argv = ["train", "--algo", "lac", "--env", "cartpole-cost", "--seeds", "0-1"]
     argv += ["--steps", "1000", "--out", str(out), "--no-progress", "--checkpoint-secs", "0"]
-    assert cli.main(argv + TINY) == 0
+    assert cli_main_in_subprocess([argv + TINY]) == [0]
     return out
 
 
