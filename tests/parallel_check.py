@@ -19,13 +19,14 @@ from pathlib import Path
 # The repo root first: run as a script, sys.path[0] is tests/ (and the editable install's
 # finder does not resolve envs_jax from every working directory).
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.cli_process import BACKEND_OPT  # noqa: E402  (no JAX import there)
+
 NUM_DEVICES = 4
-#: LLVM at -O0 for XLA:CPU's generated code: every program here is compiled, run once on a
+# LLVM at -O0 for XLA:CPU's generated code: every program here is compiled, run once on a
 #: few hundred env steps and compared with its sharded or unsharded twin, so compile time is
 #: all the cost (about half of it goes with -O0: 190 s -> ~100 s of CPU for both parts). The
 #: flag changes only the backend's machine-code optimisation; the SPMD partitioning, the
 #: collectives and the HLO of both twins are unchanged, and both twins get the same flag.
-BACKEND_OPT = "--xla_backend_optimization_level=0"
 os.environ["XLA_FLAGS"] = (
     os.environ.get("XLA_FLAGS", "")
     + f" --xla_force_host_platform_device_count={NUM_DEVICES} {BACKEND_OPT}"

@@ -9,12 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import subprocess
 import sys
-import tempfile
 import types
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -27,6 +24,7 @@ from envs_jax import registry
 from lyajax import algos, checkpoints, cli, overrides, runs
 from lyajax.train.config import check_range
 from lyajax.types import Trainer
+from tests.cli_process import cli_main_in_subprocess, subprocess_env
 
 # ----------------------------------------------------------------------------- a fake algorithm
 
@@ -286,73 +284,6 @@ TINY = ["--set", "hidden=16,16", "--set", "eval_every=500", "--set", "warmup_ste
         "--set", "env.max_steps=50"]  # fmt: skip
 
 
-def subprocess_env() -> dict:
-    """Environment of the ``lyajax train`` subprocesses: CPU, and XLA:CPU's LLVM at -O0.
-
-    These tests check process plumbing (the compile cache, signals, resume) by comparing
-    runs with each other bit for bit, each compiled under the same flags; a tiny run's
-    compile is most of its cost, and -O0 halves it (a fresh 2-seed SAC run: 51 s -> 21 s
-    on 2 CPU cores) without touching the HLO the runs are built from.
-    """
-    flags = os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
-    return {**os.environ, "JAX_PLATFORMS": "cpu", "XLA_FLAGS": flags.strip()}
-
-
-REPO = Path(__file__).resolve().parents[1]
-
-
-class CliProcess:
-    """``lyajax.cli.main`` in ONE fresh process with :func:`subprocess_env`, called from here
-    one argv at a time (assertions can go between the calls): the calls share that process's
-    build cache and compiled programs as they would share this one's. Its output goes to a
-    temporary file, shown when the process dies."""
-
-    CODE = (
-        "import json, os, sys\n"
-        "proto = os.fdopen(os.dup(1), 'w')\n"  # exit codes on the real stdout
-        "os.dup2(2, 1)\n"  # everything the CLI prints: stderr
-        "from lyajax import cli\n"
-        "for line in sys.stdin:\n"
-        "    proto.write(json.dumps(cli.main(json.loads(line))) + '\\n')\n"
-        "    proto.flush()\n"
-    )
-
-    def __enter__(self):
-        self.err = tempfile.TemporaryFile("w+")
-        cmd = [sys.executable, "-c", self.CODE]
-        pipe = subprocess.PIPE
-        self.proc = subprocess.Popen(
-            cmd, cwd=REPO, env=subprocess_env(), stdin=pipe, stdout=pipe, stderr=self.err, text=True
-        )
-        return self
-
-    def main(self, argv: list[str]) -> int:
-        """The exit code of ``cli.main(argv)`` in the process."""
-        self.proc.stdin.write(json.dumps(argv) + "\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
-        if not line:
-            self.proc.wait(timeout=60)
-            self.err.seek(0)
-            raise AssertionError(f"cli.main process died:\n{self.err.read()[-3000:]}")
-        return json.loads(line)
-
-    def __exit__(self, *exc):
-        self.proc.stdin.close()
-        try:
-            self.proc.wait(timeout=60)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
-            self.err.close()
-
-
-def cli_main_in_subprocess(argvs: list[list[str]]) -> list[int]:
-    """Exit codes of ``cli.main(argv)`` for each argv in turn, in one :class:`CliProcess`."""
-    with CliProcess() as proc:
-        return [proc.main(argv) for argv in argvs]
-
-
 REAL_SAC = ["train", "--algo", "sac", "--env", "cartpole-cost", "--steps", "1500"]
 REAL_SAC += ["--no-progress"] + TINY
 #: The companions of seed 0 in ``test_real_seed_depends_on_count_not_companions``.
@@ -364,7 +295,7 @@ def real_sac(tmp_path_factory):
     """``(root, exit codes)`` of the real SAC runs of the two tests below: uninterrupted,
     stopped after one chunk, resumed, then seed 0 beside three companions. One build request
     (seed lists do not enter it), so one compile serves all six ``cli.main`` calls; they run
-    in one fresh process (:class:`CliProcess`, XLA:CPU's LLVM at -O0) and both
+    in one fresh process (``tests.cli_process.CliProcess``, XLA:CPU's LLVM at -O0) and both
     tests compare those runs with each other bit for bit."""
     root = tmp_path_factory.mktemp("real_sac")
     part = root / "part"

@@ -9,7 +9,7 @@ import shutil
 import pytest
 
 from lyajax import cli
-from tests.test_cli import cli_main_in_subprocess
+from tests.cli_process import cli_main_in_subprocess
 
 TINY = ["--set", "actor_hidden=16,16", "--set", "lyapunov_hidden=16,16",
         "--set", "eval_every=500", "--set", "warmup_steps=200", "--set", "eval_episodes=2",
@@ -19,7 +19,7 @@ TINY = ["--set", "actor_hidden=16,16", "--set", "lyapunov_hidden=16,16",
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """A tiny trained LAC run, trained in a fresh process (``tests.test_cli.CliProcess``:
+    """A tiny trained LAC run, trained in a fresh process (``tests.cli_process.CliProcess``:
     XLA:CPU's LLVM at -O0 halves its compile); the eval tests read only its files."""
     out = tmp_path_factory.mktemp("eval") / "lac"
     argv = ["train", "--algo", "lac", "--env", "cartpole-cost", "--seeds", "0-1"]

@@ -5,7 +5,7 @@ its metrics show two finished chunks. It must stop with the documented exit stat
 checkpoint and the resume command (SIGKILL: with whatever checkpoint it had), and the
 resumed run must equal the uninterrupted one bit for bit. The subprocesses share a
 compile cache, so only the first one compiles (XLA:CPU's LLVM at -O0 for all of them,
-``tests.test_cli.subprocess_env``: about 20 s on 2 CPU cores instead of 50 s). SIGUSR1 takes
+``tests.cli_process.subprocess_env``: about 20 s on 2 CPU cores instead of 50 s). SIGUSR1 takes
 the same path as SIGTERM; ``test_resume`` checks it in-process.
 """
 
@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from lyajax import runs
-from tests.test_cli import TINY, subprocess_env
+from tests.cli_process import subprocess_env
+from tests.test_cli import TINY
 
 STEPS = ["--steps", "10000", "--seeds", "0,1"]  # 20 chunks of 500 steps
 EXPECTED = {signal.SIGTERM: 143, signal.SIGINT: 130, signal.SIGKILL: -9}

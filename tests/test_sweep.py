@@ -9,7 +9,7 @@ import pytest
 
 import envs_jax
 from lyajax import cli, runs, sweep
-from tests.test_cli import CliProcess, cli_main_in_subprocess
+from tests.cli_process import CliProcess, cli_main_in_subprocess
 
 TINY = [
     "eval_every=500",
@@ -76,7 +76,7 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
     run of that point alone, bit for bit. Both are vmapped 6 wide (the single-point runs
     over seeds 0-5, compared on seed 0): XLA's CPU kernels change the last bits with the
     vmapped width, not with the other members' values. The seven runs are ``cli.main``
-    calls in one fresh process (``tests.test_cli.cli_main_in_subprocess``: XLA:CPU's LLVM
+    calls in one fresh process (``tests.cli_process.cli_main_in_subprocess``: XLA:CPU's LLVM
     at -O0 for all of them, so their two programs compile in about half the time)."""
     grid = ["--sweep", "alpha3=0.5,1.0", "--sweep", "env.gravity=9.8,10,11"]
     cache = ["--compile-cache", str(tmp_path / "cache")]  # the six singles: one program
@@ -108,7 +108,7 @@ def test_grid_equals_single_point_runs_bit_for_bit(tmp_path):
 
 def test_static_field_runs_groups_and_merges_resumably(tmp_path):
     """Two static groups of two traced points: stop inside group 0, resume, merge. The
-    ``cli.main`` calls run in one fresh process (``tests.test_cli.CliProcess``: XLA:CPU's LLVM
+    ``cli.main`` calls run in one fresh process (``tests.cli_process.CliProcess``: XLA:CPU's LLVM
     at -O0, so the two groups' programs compile in about half the time; the resume reuses
     group 0's program as it would here)."""
     out = tmp_path / "r"
