@@ -27,7 +27,7 @@ def default_steps(algo: str, env: str) -> int:
     ``env`` without ``--steps`` (costly and pixel envs decided as the command line does)."""
     from lyajax import algos, cli
 
-    return int(cli._default_configs(algo, algos.module(algo), env)["train"].total_steps)
+    return int(cli.default_configs(algo, algos.module(algo), env)["train"].total_steps)
 
 
 def thesis_steps(algo: str, env: str, declared: int | None) -> int:

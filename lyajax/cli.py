@@ -56,7 +56,7 @@ def _trainer_factory(family: str):
 PIXEL_ENVS = ("pong", "pong-safe")
 
 
-def _default_configs(algo: str, mod: Any, env_name: str) -> dict:
+def default_configs(algo: str, mod: Any, env_name: str) -> dict:
     """Config sections ``{"agent": ..., "train": ...}`` of an algorithm on an env.
 
     ``agent`` is ``mod.default_config(env_name)`` (thesis tables); ``train`` is the
@@ -90,7 +90,7 @@ def _assemble(algo: str, env_name: str, sets: Sequence[str], steps: int | None) 
         raise ValueError(
             f"unknown environment {env_name!r}{hint}; known: {', '.join(envs_jax.names())}"
         )
-    configs = _default_configs(algo, mod, env_name)
+    configs = default_configs(algo, mod, env_name)
     changes, env_overrides = parse_sets(sets, configs)
     if steps is not None:
         if not 1 <= steps <= INT32_MAX:

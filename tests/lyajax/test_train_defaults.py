@@ -40,20 +40,20 @@ def test_explicit_fields_win_and_num_envs_1_is_the_thesis_loop():
 
 @pytest.mark.parametrize("name", MJX + ("brax:ant",))
 def test_the_command_line_calls_mjx_and_brax_envs_costly(name):
-    assert cli._default_configs("sac", algos.module("sac"), name)["train"].num_envs == 20
-    assert cli._default_configs("ppo", algos.module("ppo"), name)["train"].num_envs == 32
+    assert cli.default_configs("sac", algos.module("sac"), name)["train"].num_envs == 20
+    assert cli.default_configs("ppo", algos.module("ppo"), name)["train"].num_envs == 32
 
 
 @pytest.mark.parametrize("name", ("cartpole-cost", "point-circle", "quadrotor-cost"))
 def test_the_command_line_keeps_classic_envs_single(name):
     thesis = OffPolicyConfig(total_steps=thesis_budgets.thesis_steps(name))
-    assert cli._default_configs("lac", algos.module("lac"), name)["train"] == thesis
+    assert cli.default_configs("lac", algos.module("lac"), name)["train"] == thesis
 
 
 def test_envs_outside_the_thesis_keep_the_config_class_budget():
     assert thesis_budgets.thesis_steps("brax:ant") is None
-    sac = cli._default_configs("sac", algos.module("sac"), "brax:ant")["train"]
-    ppo_ = cli._default_configs("ppo", algos.module("ppo"), "brax:ant")["train"]
+    sac = cli.default_configs("sac", algos.module("sac"), "brax:ant")["train"]
+    ppo_ = cli.default_configs("ppo", algos.module("ppo"), "brax:ant")["train"]
     assert sac.total_steps == OffPolicyConfig().total_steps
     assert ppo_.total_steps == OnPolicyConfig().total_steps
     # the task is the name's part before its first "-": car is not cartpole
@@ -100,11 +100,11 @@ def test_loop_defaults_keep_each_algorithms_own_fields():
     "algo,env", [("ppo", "pong"), ("lppo", "pong-safe"), ("sppo", "pong-safe")]
 )
 def test_the_command_line_gives_pixel_envs_the_atari_loop(algo, env):
-    tc = cli._default_configs(algo, algos.module(algo), env)["train"]
+    tc = cli.default_configs(algo, algos.module(algo), env)["train"]
     assert (tc.num_envs, tc.unroll_length, tc.total_steps) == (8, 128, 20_000_000)
     assert (tc.eval_every, tc.eval_episodes) == (409_600, 8)
     # classic envs keep the single env
-    assert cli._default_configs(algo, algos.module(algo), "cartpole-safe")["train"].num_envs == 1
+    assert cli.default_configs(algo, algos.module(algo), "cartpole-safe")["train"].num_envs == 1
 
 
 def test_the_atari_loop_gives_way_to_explicit_fields():
