@@ -7,7 +7,8 @@ evaluations to ``metrics.csv``, moves the progress bar, checks for NaN and (ever
 continues bit-identically. Bad input (unknown algorithm, env or config field,
 out-of-range values, an unusable ``--out``) fails before anything is written or compiled
 (exit 2). SIGINT, SIGTERM and SIGUSR1 stop a run with a checkpoint (exit 128 + signal
-number); divergence exits 1.
+number) once the running chunk returns; a second one before it returns exits at once,
+keeping the last checkpoint; divergence exits 1.
 
 Library use: :func:`build` returns the trainer, :func:`lyajax.driver.train_run` drives it.
 The ``train`` sub-command itself (new run, resume, sweep groups) is

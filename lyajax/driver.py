@@ -256,6 +256,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         carry, done = init(keys), 0
     loop = _Loop(run_dir, run, log, members, spe, chunk_evals, opts.checkpoint_secs, (carry, done))
     loop.guard, loop.budget, loop.fingerprint = guard, budget, fingerprint
+    loop.note_checkpoint()
     loop.sink = sink
     bar = _progress(n_evals * spe, len(members), done * spe, opts.progress, desc)
     t0 = time.perf_counter()
@@ -361,6 +362,15 @@ class _Loop:
                 checkpoints.save_checkpoint(self.run_dir / runs.CHECKPOINT, carry, meta)
                 self.saved, self.last_save = done, time.perf_counter()
             self.budget.record_save(self.budget.clock() - t0)
+            self.note_checkpoint()
+
+    def note_checkpoint(self) -> None:
+        """Tell the guard what an immediate exit keeps (:class:`stopping.StopGuard`)."""
+        if self.saved:
+            self.guard.exit_note = (
+                f"the checkpoint at env step {self.saved * self.spe} is kept; resume with: "
+                f"lyajax train --resume {self.run_dir}"
+            )
 
 
 def _progress(total: int, num_seeds: int, initial: int, enabled: bool, desc: str):

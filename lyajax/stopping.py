@@ -8,11 +8,21 @@ resume command. Python runs the handler only between bytecodes, so a compiled ch
 running finishes first. Inside :meth:`StopGuard.critical` (a checkpoint being written) the
 signal is deferred until the section ends; once a stop is under way further signals are
 only noted, so a second Ctrl-C cannot tear the final checkpoint.
+
+A compiled call can run for minutes (a long chunk, an MJX compile) and Python code waits
+for it. A watcher thread, fed by :func:`signal.set_wakeup_fd`, sees signals at once: if the
+first one has not been handled after :data:`NOTICE_S` seconds it says the run is waiting
+for that call, and a second signal before the call returns exits the process at once
+(``os._exit``, same exit status). Nothing is torn by that: checkpoints and ``metrics.csv``
+are written atomically, so the run keeps its last checkpoint and loses only the work after
+it. The watcher is not started outside the main thread or where another wakeup fd is set
+(an asyncio loop, a notebook kernel); there the first signal still waits for the call.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -21,6 +31,9 @@ from collections.abc import Iterator
 
 #: Signals that stop a run; exit status = 128 + signal number (the shell's convention).
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+
+#: Seconds a first signal may wait for Python before the watcher says why it waits.
+NOTICE_S = 1.0
 
 
 def exit_code(signum: int) -> int:
@@ -49,19 +62,82 @@ class StopGuard:
         self.pending: int | None = None  # a signal deferred by a critical section
         self.stopping = False  # a Stopped has been raised: later signals are only noted
         self.reported = False  # the driver has printed where the run stopped
+        #: What an immediate exit keeps; the driver updates it after each checkpoint.
+        self.exit_note = "no checkpoint has been written yet"
+        self._handled = threading.Event()  # the Python-level handler has run
+        self._pipe: tuple[int, int] | None = None  # the watcher's wakeup pipe (read, write)
 
     def __enter__(self) -> StopGuard:
         if threading.current_thread() is threading.main_thread():
             for s in STOP_SIGNALS:
                 self._old[s] = signal.signal(s, self._handle)
+            self._start_watcher()
         return self
 
     def __exit__(self, *exc) -> None:
+        if self._pipe is not None:
+            signal.set_wakeup_fd(-1)
+            os.close(self._pipe[1])  # the watcher reads end-of-file and ends
+            self._pipe = None
         for s, old in self._old.items():
             signal.signal(s, old)
         self._old.clear()
 
+    def _start_watcher(self) -> None:
+        """Route signal numbers to a daemon thread through a wakeup pipe (main thread)."""
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        if previous != -1:  # another loop's wakeup fd: give it back, no watcher
+            signal.set_wakeup_fd(previous)
+            os.close(r)
+            os.close(w)
+            return
+        self._pipe = (r, w)
+        threading.Thread(
+            target=self._watch, args=(r,), name="lyajax-stop-watch", daemon=True
+        ).start()
+
+    def _watch(self, fd: int) -> None:
+        """Count stop signals as they arrive, even while the main thread waits in C."""
+        seen = 0
+        try:
+            while data := os.read(fd, 64):
+                for signum in data:
+                    if signum not in STOP_SIGNALS:
+                        continue
+                    seen += 1
+                    if seen == 1:
+                        threading.Thread(target=self._notice, args=(signum,), daemon=True).start()
+                    elif not self._handled.is_set():
+                        self._exit_now(signum)
+        finally:
+            os.close(fd)
+
+    def _notice(self, signum: int) -> None:
+        """Say why a first signal waits, unless Python handled it within NOTICE_S."""
+        if not self._handled.wait(NOTICE_S):
+            name = signal.Signals(signum).name
+            print(
+                f"{name} received: waiting for the running compiled call (a chunk or a "
+                f"compile) to return, then a checkpoint is written; send {name} again to "
+                f"exit at once ({self.exit_note})",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def _exit_now(self, signum: int) -> None:
+        name = signal.Signals(signum).name
+        print(
+            f"{name} received again before the running call returned: exiting now "
+            f"(status {exit_code(signum)}); {self.exit_note}",
+            file=sys.stderr,
+            flush=True,
+        )
+        os._exit(exit_code(signum))
+
     def _handle(self, signum: int, frame) -> None:
+        self._handled.set()
         name = signal.Signals(signum).name
         if self.stopping:
             print(f"{name} received again: still writing the checkpoint", file=sys.stderr)
