@@ -96,13 +96,24 @@ def harness(name):
     return _HARNESSES[name]
 
 
-@pytest.fixture(scope="module", params=env_params())
+def same_worker(param):
+    """``param`` (an env name or its ``pytest.param``) in the xdist group of its env name: one
+    worker (``--dist loadgroup``) builds the env's harness and compiles or traces its
+    programs once for all the tests of that env."""
+    if not isinstance(param, type(pytest.param(None))):
+        param = pytest.param(param)
+    (name,) = param.values
+    group = pytest.mark.xdist_group(f"contract_{name}")
+    return pytest.param(name, marks=[*param.marks, group], id=param.id)
+
+
+@pytest.fixture(scope="module", params=[same_worker(p) for p in env_params()])
 def h(request):
     """A harness whose tests compile programs."""
     return harness(request.param)
 
 
-@pytest.fixture(scope="module", params=envs_jax.names())
+@pytest.fixture(scope="module", params=[same_worker(n) for n in envs_jax.names()])
 def h_traced(request):
     """A harness whose tests only trace (``jax.eval_shape``): cheap for every env."""
     return harness(request.param)
@@ -258,7 +269,10 @@ def batched_rows(h):
     assert np.all(np.isfinite(np.asarray(nxt.obs)))
     assert np.all(np.asarray(nxt.cost) >= 0) and np.all(np.asarray(nxt.safety_cost) >= 0)
     idx = np.asarray(ROWS)
-    rows = [[np.asarray(x[i]) for x in jax.tree.leaves(nxt)] for i in ROWS]
+    # one host copy per leaf, indexed in numpy: indexing the device arrays would compile a
+    # slicing program per distinct leaf shape (about 3 s for an MJX state's ~100 leaves)
+    leaves = [np.asarray(x) for x in jax.tree.leaves(nxt)]
+    rows = [[x[i] for x in leaves] for i in ROWS]
     return keys[idx], np.asarray(actions)[idx], rows
 
 

@@ -28,6 +28,7 @@ program, not the physics compared.
 """
 
 import collections
+import copy
 import importlib.util
 
 import jax
@@ -130,28 +131,48 @@ def contact_free(m):
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
 
 
+#: The tests sharing an env fixture run on one xdist worker (``--dist loadgroup``).
+robot_group = pytest.mark.xdist_group("fetch_robot_env")
+fingers_group = pytest.mark.xdist_group("fetch_fingers_env")
+
+
+@pytest.fixture(scope="module")
+def robot_env():
+    """The default env, built once per module (its 15 mesh hulls take seconds to load)."""
+    return fetch_reach.FetchReach()
+
+
+@pytest.fixture(scope="module")
+def fingers_env():
+    """``fetch-reach-fingers``, built once per module."""
+    return fetch_reach.FetchReach(contacts="fingers")
+
+
 @pytest.fixture(
     scope="module",
     params=["contact-free", pytest.param("env-model", marks=pytest.mark.heavy)],
 )
-def fetch(request):
+def fetch(request, robot_env):
     """``(env, params, reset, step)``; the env's model or its contact-free copy (docstring)."""
-    env = fetch_reach.FetchReach()
-    if request.param == "contact-free":
+    env = robot_env
+    if request.param == "contact-free":  # a copy: robot_env keeps the env's own model
+        env = copy.copy(robot_env)
         env.sim = MjxTask(fetch_reach.reach_xml(), fetch_reach.N_SUBSTEPS, "xml", contact_free)
     return env, env.default_params(), jax.jit(env.reset), jax.jit(env.step)
 
 
 @pytest.mark.slow
 @pytest.mark.parity
-def test_contact_free_variant_sees_no_contact_in_the_env_model():
+@robot_group
+def test_contact_free_variant_sees_no_contact_in_the_env_model(robot_env):
     """The env's own (zero-margin) model on CPU: no contact on the test trajectory."""
-    ref = CpuFetch(fetch_reach.FetchReach().sim.mj_model)
+    ref = CpuFetch(robot_env.sim.mj_model)
     assert max(ref.step(a) for a in ACTIONS) == 0
 
 
 @pytest.mark.slow
 @pytest.mark.parity
+@robot_group
 def test_end_effector_follows_cpu_mujoco(fetch):
     env, params, reset, step = fetch
     state = reset(jax.random.key(0), params)
@@ -190,7 +211,8 @@ def test_end_effector_follows_cpu_mujoco(fetch):
 
 @pytest.mark.slow
 @pytest.mark.parity
-def test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes():
+@fingers_group
+def test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes(fingers_env):
     """``fetch-reach-fingers`` keeps only the two finger boxes' contacts (with the table and
     the floor). CPU MuJoCo on the UNMODIFIED reach.xml, 20 episodes of random actions and 20
     of a greedy reach towards goals drawn as gymnasium-robotics draws them (initial grip +
@@ -227,7 +249,7 @@ def test_fingers_variant_keeps_every_contact_that_cpu_mujoco_makes():
     assert kinds["finger"] > 0
     assert set(kinds) <= {"finger", "robot-self"}, dict(kinds)
     # and the variant's model collides exactly the finger geoms of the robot
-    fm = fetch_reach.FetchReach(contacts="fingers").sim.mj_model
+    fm = fingers_env.sim.mj_model
     colliding = {
         mujoco.mj_id2name(fm, mujoco.mjtObj.mjOBJ_BODY, int(fm.geom_bodyid[g]))
         for g in range(fm.ngeom)
@@ -244,11 +266,12 @@ TABLE_ACTIONS = np.concatenate(
 
 @pytest.mark.slow
 @pytest.mark.parity
-def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table():
+@fingers_group
+def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table(fingers_env):
     """``fetch-reach-fingers`` pressed onto the table: the grip follows CPU MuJoCo on the
     unmodified XML step by step (re-synced) and in a free run, with finger-table contacts
     present in the reference."""
-    env = fetch_reach.FetchReach(contacts="fingers")
+    env = fingers_env
     params = env.default_params()
     reset, step = jax.jit(env.reset), jax.jit(env.step)
     state = reset(jax.random.key(0), params)
@@ -272,7 +295,8 @@ def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table():
 
 
 @pytest.mark.heavy
-def test_refresh_kinematics_gives_what_mj_forward_gives_the_task():
+@fingers_group
+def test_refresh_kinematics_gives_what_mj_forward_gives_the_task(fingers_env):
     """After the finger reset the step recomputes only positions and velocities instead of a
     whole ``mjx.forward``; the fields the task reads are those of ``mjx.forward``.
 
@@ -281,7 +305,7 @@ def test_refresh_kinematics_gives_what_mj_forward_gives_the_task():
     ``refresh_kinematics`` against CPU MuJoCo in every CI run."""
     from mujoco import mjx
 
-    env = fetch_reach.FetchReach(contacts="fingers")
+    env = fingers_env
     sim = env.sim
     data = env.reset(jax.random.key(0), env.default_params()).sim.data
     rng = np.random.default_rng(0)

@@ -19,7 +19,8 @@ import pytest
 from envs_jax.base import make_state
 from envs_jax.mjx.half_cheetah import HalfCheetah
 
-pytestmark = pytest.mark.parity
+#: xdist_group: one xdist worker (``--dist loadgroup``) compiles the shared programs.
+pytestmark = [pytest.mark.parity, pytest.mark.xdist_group("mjx_halfcheetah")]
 N_STEPS = 100
 
 
@@ -183,11 +184,17 @@ def test_trainer_transitions_never_exceed_the_bound(safe):
     assert flagged == 4
 
 
-def test_fast_solver_drift(resync_parity):
-    """halfcheetah-safe-fast (Newton, 1 iteration, 4 line-search steps) vs the XML solver on CPU."""
+def test_fast_solver_drift(safe, resync_parity):
+    """halfcheetah-safe-fast (Newton, 1 iteration, 4 line-search steps) vs the XML solver on CPU.
+
+    The start state is the XML-solver env's reset from the same key (the module's ``safe``
+    program): both resets draw the same qpos and qvel, and ``mjx.step`` recomputes all else
+    from those and the warm start, so the per-step differences are bit-identical to starting
+    from the fast env's own reset, without compiling that second reset program (the fast
+    env's reset is compiled and checked in test_contract.py and test_gymnasium_adapter.py)."""
     env = HalfCheetah("safe", "fast")
     params = env.default_params()
-    state = jax.jit(env.reset)(jax.random.key(0), params)
+    state = safe[2](jax.random.key(0), params)
     import mujoco
 
     ref_model = mujoco.MjModel.from_xml_path(env.sim.xml_path)  # the XML's own solver
