@@ -290,6 +290,10 @@ REAL_SAC += ["--no-progress"] + TINY
 SEED_SETS = ("0,1", "1,0", "0,2")
 
 
+#: The two tests reading ``real_sac`` run on one xdist worker (``--dist loadgroup``).
+real_sac_group = pytest.mark.xdist_group("real_sac")
+
+
 @pytest.fixture(scope="module")
 def real_sac(tmp_path_factory):
     """``(root, exit codes)`` of the real SAC runs of the two tests below: uninterrupted,
@@ -312,6 +316,7 @@ def real_sac(tmp_path_factory):
 
 
 @pytest.mark.slow
+@real_sac_group
 def test_real_train_resume_bit_identical(real_sac):
     """SAC on cartpole-cost, 2 seeds x 1500 steps: files, then stop+resume == uninterrupted."""
     root, rcs = real_sac
@@ -336,6 +341,7 @@ def test_real_train_resume_bit_identical(real_sac):
 
 
 @pytest.mark.slow
+@real_sac_group
 def test_real_seed_depends_on_count_not_companions(real_sac):
     """SAC: seed 0 of --seeds 0,1 == of --seeds 1,0 == of --seeds 0,2, bit for bit.
 

@@ -15,6 +15,8 @@ TINY = ["--set", "actor_hidden=16,16", "--set", "lyapunov_hidden=16,16",
         "--set", "eval_every=500", "--set", "warmup_steps=200", "--set", "eval_episodes=2",
         "--set", "grad_steps_per_iter=4", "--set", "batch_size=32",
         "--set", "env.max_steps=60"]  # fmt: skip
+#: One xdist worker runs the module (``--dist loadgroup``): ``run_dir`` trains once.
+pytestmark = pytest.mark.xdist_group("test_eval_cli")
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,9 @@ import pytest
 from lyajax import parallel
 
 HELPER = Path(__file__).with_name("parallel_check.py")
+#: One xdist worker runs the module (``make test``: ``--dist loadgroup``), so the ``multi``
+#: subprocesses run once, not once per worker that gets one of its tests.
+pytestmark = pytest.mark.xdist_group("test_parallel")
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,10 @@ from envs_jax.pong import game as G
 from envs_jax.pong import render as R
 from envs_jax.pong.env import OBS_SHAPE, paddle_safety_cost, safety_cost_from_frame
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``safe``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_pong")
+
 
 @pytest.fixture(scope="module")
 def safe():

@@ -27,6 +27,11 @@ WIDTH = 0.3
 ALPHA3 = 0.5
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``certificate``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_certify")
+
+
 class Linear:
     name, obs_size, action_size, max_steps = "linear", 2, 1, 15
 

@@ -25,6 +25,11 @@ TINY = ["actor_hidden=16,16", "lyapunov_hidden=16,16", "eval_every=500", "warmup
         "env.max_steps=30"]  # fmt: skip
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``run_dir``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_certify_cli")
+
+
 def untrained_run(path, algo="lac", env="cartpole-cost", sets=TINY, seeds=(0, 1), steps=1000):
     """A run directory as ``lyajax train`` writes it, with random weights instead of trained
     ones (filled in numpy: an eager ``agent.init`` costs seconds of per-op compiles) and the

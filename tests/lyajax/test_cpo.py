@@ -19,6 +19,11 @@ from lyajax.losses import trust_region as tr
 # --- configs -----------------------------------------------------------------------
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``step_fn``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_cpo")
+
+
 @pytest.mark.parametrize(
     "module, field, value, match",
     [

@@ -12,6 +12,10 @@ from envs_jax.base import make_state
 from envs_jax.wrappers import CostHookParams, SafetyCostHook
 from lyajax.models import crm
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``trained``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_crm")
+
 
 def test_w2_diagonal_matches_sorted_sample_coupling():
     # in 1-D the quantile (sorted) coupling is optimal, so sorted samples estimate W2^2;

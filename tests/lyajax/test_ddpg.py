@@ -17,6 +17,11 @@ OBS, ACT = 3, 1
 TINY = dict(activation="relu", actor_hidden=(8,), critic_hidden=(1,), lyapunov_hidden=(1,))
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``lsetup``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_ddpg")
+
+
 def transitions(key, n, constant=None):
     """Random transitions, obs[0] > 0; ``constant`` sets reward and safety cost."""
     k = jax.random.split(key, 6)

@@ -26,7 +26,11 @@ CONFIGS = {
 }
 
 
-@pytest.fixture(scope="module", params=sorted(CONFIGS))
+#: One xdist worker (``--dist loadgroup``) runs both tests of an algorithm: one compile.
+@pytest.fixture(
+    scope="module",
+    params=[pytest.param(n, marks=pytest.mark.xdist_group(f"cpo_runner_{n}")) for n in CONFIGS],
+)
 def runner(request):
     module, overrides = CONFIGS[request.param]
     env, params = make_env("point-circle")

@@ -58,6 +58,11 @@ def test_ppo_improves_on_cartpole_cost():
     assert np.all(m["eval/length"][0, 1:] == 250), m["eval/length"]  # learning, not dying
 
 
+#: The two tests reading ``point_circle_runs`` run on one xdist worker (``--dist loadgroup``),
+#: so its five trainings run once.
+same_worker = pytest.mark.xdist_group("point_circle_runs")
+
+
 @pytest.fixture(scope="module")
 def point_circle_runs():
     total = 160_000
@@ -68,12 +73,14 @@ def point_circle_runs():
     return m_ppo, m_lppo
 
 
+@same_worker
 def test_ppo_violates_on_point_circle(point_circle_runs):
     m, _ = point_circle_runs
     assert m["eval/violation_rate"][0, -1] > 0.5
     assert m["eval/safety_cost"][0, -1] > 50.0
 
 
+@same_worker
 def test_lppo_ends_with_zero_safety_cost_in_evaluation(point_circle_runs):
     m_ppo, m = point_circle_runs
     final_cost, final_viol = m["eval/safety_cost"][:, -1], m["eval/violation_rate"][:, -1]

@@ -21,6 +21,11 @@ from tests.lyajax.fakes import ACT, OBS, relu_s0_critic, transitions
 TINY = dict(activation="relu", actor_hidden=(8,), critic_hidden=(8,), safety_hidden=(1,))
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``setup``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_lsac")
+
+
 @pytest.fixture(scope="module")
 def setup():
     cfg = lsac.Config(**TINY)

@@ -14,6 +14,10 @@ from lyajax import metrics as M
 from lyajax.agents import lac, sac
 from lyajax.train.off_policy import OffPolicyConfig, make_train
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``trainer``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_off_policy")
+
 
 class ConstCostEnv:
     """A one-state toy env: obs is always 0, cost ``c`` every step, no terminal.

@@ -15,6 +15,10 @@ from lyajax.agents import lppo, ppo
 from lyajax.train.on_policy import OnPolicyConfig, make_train
 from lyajax.types import Agent
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``trainer``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_on_policy")
+
 
 class DriftEnv:
     """1-D point x' = x + 0.3 a; reward -x^2, safety cost max(|x| - 1, 0), terminal |x| > 3,

@@ -26,6 +26,11 @@ SMALL = 36 * 36 * 4  # flat 36x36x4 stack: the convs give 8 -> 3 -> 1
 N_ACT = 6
 
 
+#: One xdist worker runs the module (``--dist loadgroup``): its module-scoped fixtures
+#: (``pixel_lppo``, ...) are built and compiled once, not once per worker.
+pytestmark = pytest.mark.xdist_group("test_pong_agents")
+
+
 def _pixel_config(mod=ppo, **kw):
     base = mod.default_config("pong-safe")
     return dataclasses.replace(base, num_epochs=1, num_minibatches=2, **kw)

@@ -28,7 +28,8 @@ from envs_jax.base import make_state
 from envs_jax.mjx.ant import Ant
 from envs_jax.mjx.base import MjxTask
 
-pytestmark = [pytest.mark.parity, pytest.mark.slow]
+#: xdist_group: one xdist worker (``--dist loadgroup``) compiles the shared programs.
+pytestmark = [pytest.mark.parity, pytest.mark.slow, pytest.mark.xdist_group("mjx_ant")]
 N_STEPS = 100
 
 
