@@ -91,7 +91,7 @@ def test_mjx_modules_items_parse(name):
     for run in exp.runs.values():
         algo, env, sets, steps, sweep = learning.unpack(run)
         mod = algos.module(algo)
-        configs = cli._default_configs(algo, mod, env)
+        configs = cli.default_configs(algo, mod, env)
         items = [*sets, *learning.quick_sets(algo, env)]
         items += [
             f"{f.partition('=')[0]}={v}" for f in sweep for v in f.partition("=")[2].split(",")

@@ -24,7 +24,7 @@ def test_items_parse_and_loop_fits(exp):
     for run in exp.runs.values():
         algo, env, sets, steps, _ = learning.unpack(run)
         assert env == "pong-safe"
-        configs = cli._default_configs(algo, algos.module(algo), env)
+        configs = cli.default_configs(algo, algos.module(algo), env)
         changes, env_overrides = parse_sets(list(sets), configs)
         assert not env_overrides
         train = replace_fields(configs["train"], dict(changes["train"], total_steps=steps))
