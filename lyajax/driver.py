@@ -205,7 +205,7 @@ def train_run(
             if not guard.reported:
                 print(
                     f"stopped by {e} before the first chunk; nothing to checkpoint; "
-                    f"'lyajax train --resume {run_dir}' starts it again",
+                    f"'{runs.resume_command(run_dir)}' starts it again",
                     file=sys.stderr,
                 )
             raise
@@ -269,7 +269,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         what = f"stopped by {e}" if isinstance(e, stopping.Stopped) else "interrupted"
         bar.write(
             f"{what} at env step {loop.done * spe}; checkpoint at env step "
-            f"{loop.saved * spe}; resume with: lyajax train --resume {run_dir}"
+            f"{loop.saved * spe}; resume with: {runs.resume_command(run_dir)}"
         )
         raise
     finally:
@@ -369,7 +369,7 @@ class _Loop:
         if self.saved:
             self.guard.exit_note = (
                 f"the checkpoint at env step {self.saved * self.spe} is kept; resume with: "
-                f"lyajax train --resume {self.run_dir}"
+                + runs.resume_command(self.run_dir)
             )
 
 

@@ -135,6 +135,11 @@ def _utc_now() -> str:
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
+def resume_command(run_dir: str | Path) -> str:
+    """The shell command that continues a stopped run (quoted in every stop message)."""
+    return f"lyajax train --resume {run_dir}"
+
+
 def check_out_dir(path: str | Path, *, force: bool = False) -> None:
     """Raise ``RunDirError`` unless ``path`` can become a new run directory.
 
@@ -152,7 +157,7 @@ def check_out_dir(path: str | Path, *, force: bool = False) -> None:
     if path.is_dir() and any(path.iterdir()) and not force:
         raise RunDirError(
             f"--out {path} exists and is not empty; continue it with "
-            f"'lyajax train --resume {path}' or overwrite it with --force"
+            f"'{resume_command(path)}' or overwrite it with --force"
         )
 
 

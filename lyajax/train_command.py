@@ -137,7 +137,7 @@ def _train_job(job: _Job, args: argparse.Namespace, resume: bool, deadline) -> b
     print(
         f"{desc}: {len(seeds)} seed(s), {steps} env steps each, "
         f"compile {summary['compile_s']:.1f} s, run {summary['run_s']:.1f} s -> {run_dir}"
-        + ("" if summary["finished"] else f"{early}lyajax train --resume {top})")
+        + ("" if summary["finished"] else f"{early}{runs.resume_command(top)})")
     )
     return bool(summary["finished"])
 
