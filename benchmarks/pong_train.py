@@ -1,6 +1,6 @@
 """PPO / LPPO training throughput on ``pong-safe``: end-to-end env steps/s on one device.
 
-What is timed: the trainer ``lyajax train`` builds (``lyajax.cli.build``, the agents'
+What is timed: the trainer ``lyajax train`` builds (``lyajax.builder.build``, the agents'
 ``pong-safe`` defaults: Nature CNN, categorical policy, Table 5-1 Pong-Safe column), run as
 one compiled ``trainer.run(carry, chunks)`` call per repeat, each continuing from the
 previous call's carry. A chunk is ``--iters`` iterations of ``--envs`` envs x ``--unroll``
@@ -31,7 +31,7 @@ import jax
 
 import envs_jax  # noqa: F401  (before the first JAX computation: its XLA flags)
 from benchmarks import common
-from lyajax import cli
+from lyajax import builder
 
 EVAL_SETS = ("eval_episodes=1", "eval_max_steps=8")
 
@@ -40,7 +40,7 @@ def build(algo: str, env: str, envs: int, unroll: int, iters: int, chunks: int):
     """The ``lyajax train`` trainer of ``algo`` on ``env`` with this loop (see docstring)."""
     per_chunk = envs * unroll * iters
     sets = [f"num_envs={envs}", f"unroll_length={unroll}", f"eval_every={per_chunk}"]
-    return cli.build(algo, env, [*sets, *EVAL_SETS], steps=per_chunk * chunks)
+    return builder.build(algo, env, [*sets, *EVAL_SETS], steps=per_chunk * chunks)
 
 
 def bench(algo: str, env: str, envs: int, unroll: int, iters: int, chunks: int, seeds: int,

@@ -25,9 +25,9 @@ QUICK_REASON = "--quick: CPU smoke run (small networks, a few thousand env steps
 def default_steps(algo: str, env: str) -> int:
     """``total_steps`` of the loop config that ``lyajax train`` builds for ``algo`` on
     ``env`` without ``--steps`` (costly and pixel envs decided as the command line does)."""
-    from lyajax import algos, cli
+    from lyajax import algos, builder
 
-    return int(cli.default_configs(algo, algos.module(algo), env)["train"].total_steps)
+    return int(builder.default_configs(algo, algos.module(algo), env)["train"].total_steps)
 
 
 def thesis_steps(algo: str, env: str, declared: int | None) -> int:

@@ -1,6 +1,6 @@
 """``lyajax train``: a new run, ``--resume RUN_DIR``, and the groups of a ``--sweep``.
 
-Builds through :func:`lyajax.cli.build` / :func:`lyajax.cli.build_sweep`, checks every
+Builds through :func:`lyajax.builder.build` / :func:`lyajax.builder.build_sweep`, checks every
 option before anything is written, and drives each program with
 :func:`lyajax.driver.train_run` (see :mod:`lyajax.cli` for the exit statuses).
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from lyajax import cli_options, loggers, runs
-from lyajax.cli import Built, build, build_sweep, config_record
+from lyajax.builder import Built, build, build_sweep, config_record
 from lyajax.driver import COMPILE_CACHE_ENV, enable_compile_cache, train_run
 from lyajax.fingerprint import check_fingerprint
 

@@ -21,7 +21,7 @@ import pytest
 
 import envs_jax
 from envs_jax import registry
-from lyajax import algos, checkpoints, cli, overrides, runs
+from lyajax import algos, builder, checkpoints, cli, overrides, runs
 from lyajax.train.config import check_range
 from lyajax.types import Trainer
 from tests.cli_process import cli_main_in_subprocess, subprocess_env
@@ -95,7 +95,7 @@ def fake(monkeypatch):
         "loop_config",
         lambda n, env, **kw: FakeLoopConfig() if n == "fake" else real_loop(n, env, **kw),
     )
-    monkeypatch.setattr(cli, "_trainer_factory", lambda family: _fake_make_train)
+    monkeypatch.setattr(builder, "_trainer_factory", lambda family: _fake_make_train)
     if "fake-env" not in registry._REGISTRY:
         registry.names()
         registry.register("fake-env", _FakeEnv)

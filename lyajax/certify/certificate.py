@@ -279,13 +279,13 @@ def certify_run(
         ValueError: an algorithm without a Lyapunov critic (checked before loading), bad
             options, NaN in the critic.
     """
-    from lyajax import cli
+    from lyajax import builder
     from lyajax.evaluation.loading import load_run, read_record
 
     record = read_record(Path(run_dir))
     check_supported(record["algo"])  # before the (slow) load
     loaded = load_run(run_dir, checkpoint=checkpoint, seeds=seeds)
-    built = cli.build(record["algo"], record["env"], record["sets"], record["steps"])
+    built = builder.build(record["algo"], record["env"], record["sets"], record["steps"])
     spec = lyapunov_spec(record["algo"], built.configs["agent"])
     out, arrays = certify_policy(
         loaded.env,

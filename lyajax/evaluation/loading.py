@@ -71,11 +71,11 @@ def eval_env(record: dict, configs: dict, env_name: str | None, env_sets: Sequen
     env), then ``env_sets`` (``field=value``).
     """
     import envs_jax
-    from lyajax import cli
+    from lyajax.overrides import parse_sets
 
     name = env_name or record["env"]
-    overrides = cli.parse_sets(record["sets"], configs)[1] if name == record["env"] else {}
-    overrides.update(cli.parse_sets([f"env.{s}" for s in env_sets], configs)[1])
+    overrides = parse_sets(record["sets"], configs)[1] if name == record["env"] else {}
+    overrides.update(parse_sets([f"env.{s}" for s in env_sets], configs)[1])
     return (*envs_jax.make(name, **overrides), name)
 
 
@@ -111,12 +111,12 @@ def load_run(
         runs.RunDirError: no run directory, no/corrupt params, mismatched shapes.
         ValueError: unknown seeds, an env of other sizes, unknown env fields.
     """
-    from lyajax import algos, cli, driver
+    from lyajax import algos, builder, driver
 
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     chosen, index = _select(record, seeds)
-    built = cli.build(record["algo"], record["env"], record["sets"], record["steps"])
+    built = builder.build(record["algo"], record["env"], record["sets"], record["steps"])
     train_env = eval_env(record, built.configs, None, ())[0]
     env, params, name = eval_env(record, built.configs, env_name, env_sets)
     sizes = (train_env.obs_size, train_env.action_size), (env.obs_size, env.action_size)
