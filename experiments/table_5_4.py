@@ -26,7 +26,10 @@ Variants (the investigation: which factor moves the LAC-vs-SAC gap):
 - ``lac-lambda-free``: the multiplier not clipped to [0, 1] (upper clip 1e3);
 - ``sac-matched``: SAC with LAC's tanh networks and learning rates;
 - ``*-detcollect``: training data collected with the policy's mean action after the
-  warm-up, as the thesis-era code did for both agents.
+  warm-up, as the thesis-era code did for both agents;
+- ``*-han-noterm``, ``*-han-g9.8``, ``*-han-noise``: the LAC paper's env with ONE of its
+  three changes beyond the 20 deg termination undone (no terminal cost, g = 9.8, the
+  thesis's 1 N force noise): the factor whose removal closes the gap carries it.
 
 Usage::
 
@@ -62,6 +65,13 @@ CODE = {
     "sac": ("lr_actor=1e-4", "lr_alpha=1e-4", "gamma=0.995"),
 }
 MATCHED_SAC = ("activation=tanh", "lr_actor=1e-4", "lr_alpha=1e-4")
+HAN_ENV = "cartpole-cost-han2020"
+#: The LAC paper env's changes besides the 20 deg limit, each undone alone (thesis values).
+HAN_UNDO = (
+    ("noterm", "env.terminal_cost=0", "LAC paper env without its terminal cost"),
+    ("g9.8", "env.gravity=9.8", "LAC paper env with g = 9.8"),
+    ("noise", "env.force_noise=1.0", "LAC paper env with the 1 N force noise"),
+)
 
 
 def variants() -> dict[str, tuple]:
@@ -78,7 +88,7 @@ def variants() -> dict[str, tuple]:
             300_000,
             "trained with the 20 deg termination",
         )
-        v[f"{algo}-han2020"] = (algo, "cartpole-cost-han2020", (), 300_000, "LAC paper env")
+        v[f"{algo}-han2020"] = (algo, HAN_ENV, (), 300_000, "LAC paper env")
     v["lac-alpha3-0.5"] = ("lac", ENV, ("alpha3=0.5",), 300_000, "alpha3 = 0.5")
     v["lac-lambda-free"] = ("lac", ENV, ("lagrange_max=1000",), 300_000, "lambda clip [0, 1e3]")
     for algo in ("lac", "sac"):
@@ -90,6 +100,9 @@ def variants() -> dict[str, tuple]:
             "collects with the policy mean (thesis-era code)",
         )
     v["sac-matched"] = ("sac", ENV, MATCHED_SAC, 300_000, "SAC with LAC's tanh nets and lrs")
+    for algo in ("lac", "sac"):
+        for tag, undo, what in HAN_UNDO:
+            v[f"{algo}-han-{tag}"] = (algo, HAN_ENV, (undo,), 300_000, what)
     return v
 
 

@@ -265,10 +265,21 @@ def plot(data: dict, path: Path) -> None:
 
 
 def write(root: Path, results: Path, stem: str, variants: dict) -> list[Path]:
-    """Collect, then write ``<stem>.json``, ``.md`` and ``.png`` under ``results``."""
+    """Collect, then write ``<stem>.json``, ``.md`` and ``.png`` under ``results``.
+
+    A variant that is in an existing ``<stem>.json`` but has no run directory under
+    ``root`` keeps its entry there, so a call that trains only some variants (e.g. on
+    another machine, whose run directories are not here) adds to the table instead of
+    replacing it; a variant found under ``root`` replaces its old entry.
+    """
     data = collect(root, variants)
     results.mkdir(parents=True, exist_ok=True)
     paths = [results / f"{stem}.json", results / f"{stem}.md", results / f"{stem}.png"]
+    if paths[0].is_file():
+        old = json.loads(paths[0].read_text()).get("variants", {})
+        data = {n: old[n] for n in old if n not in data} | data
+        order = {n: i for i, n in enumerate(variants)}
+        data = dict(sorted(data.items(), key=lambda kv: order.get(kv[0].split(".")[0], 1e9)))
     runs.write_json(paths[0], {"thesis_table_5_4": THESIS, "variants": data})
     runs.atomic_write(paths[1], lambda f: f.write(markdown(data).encode()))
     plot(data, paths[2])

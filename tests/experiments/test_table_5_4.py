@@ -28,3 +28,21 @@ def test_quick_run_writes_tables_and_resumes(tmp_path):
     stamp = (root / "lac" / "metrics.csv").stat().st_mtime_ns
     assert table_5_4.main(argv) == 0  # second call: nothing retrained or re-evaluated
     assert (root / "lac" / "metrics.csv").stat().st_mtime_ns == stamp
+
+
+def test_report_keeps_variants_whose_runs_are_elsewhere(tmp_path):
+    # the committed table was trained over several GPU calls whose run directories are not
+    # in the checkout: a report over an empty root keeps every variant of the old JSON
+    from pathlib import Path
+
+    from experiments import table_5_4_report as report
+
+    committed = Path(table_5_4.__file__).parent / "results" / "table_5_4.json"
+    old = json.loads(committed.read_text())["variants"]
+    (tmp_path / "table_5_4.json").write_text(committed.read_text())
+    report.write(tmp_path / "no_runs", tmp_path, "table_5_4", table_5_4.variants())
+    new = json.loads((tmp_path / "table_5_4.json").read_text())["variants"]
+    assert new == old
+    assert list(new)[:3] == ["lac", "lac-3e5", "lac-3e5.rerun1"]  # a rerun beside its base
+    md = (tmp_path / "table_5_4.md").read_text()
+    assert all(f"| {name} |" in md for name in old)
