@@ -379,6 +379,7 @@ def test_compile_cache_is_reused_across_processes(tmp_path, capsys):
     cmd = [sys.executable, "-m", "lyajax.cli", "train", "--algo", "sac", "--env", "cartpole-cost"]
     cmd += ["--steps", "1000", "--no-progress", "--compile-cache", str(cache)] + TINY
     env = subprocess_env()
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)  # not the test session's cache (conftest.py)
     for name in ("a", "b"):
         done = subprocess.run(cmd + ["--out", str(tmp_path / name)], env=env, capture_output=True)
         assert done.returncode == 0, done.stderr.decode()[-2000:]
