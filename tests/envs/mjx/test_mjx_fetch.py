@@ -21,10 +21,12 @@ tests), and the free run; both bounds are the measured values with margin.
 Compile cost: the env's model keeps robot-floor and robot-table contacts (16 convex mesh
 geoms); its reset and step took 5.6 minutes of CPU (15 minutes wall on the shared 2-core
 machine; one compile alone 6.9 minutes wall), so that variant is marked ``heavy``. It passed
-there with the same numbers as the contact-free one. The default run uses the same model
-with contacts disabled; on this trajectory CPU MuJoCo on the env's (zero-margin) model has
-no contact in any substep (asserted), so dropping the contact pipeline changes the compiled
-program, not the physics compared.
+there with the same numbers as the contact-free one (the same model with contacts disabled,
+also ``heavy`` now). The default run steps ``fetch-reach-fingers`` (the same model with only
+the two finger boxes' contacts) along the trajectory: its reset and step are the programs
+the table-contact test compiles anyway. On this trajectory CPU MuJoCo on the env's
+(zero-margin) model and on the model under test has no contact in any substep (asserted), so
+the three variants differ in the compiled program, not in the physics compared.
 """
 
 import collections
@@ -45,7 +47,8 @@ ACTIONS = np.concatenate(  # random moves, then a long push that reaches the arm
 ).astype(np.float32)
 #: Measured on CPU (jax 0.10.2, mujoco 4.0.1, mjx 3.17, contact-free variant): one re-synced
 #: step differs by at most 1.8 mm (median 0.4 mm, median step length 27 mm); the free run
-#: drifts by 14.1 mm over 0.46 m of travel. Bounds: measured x ~1.7 (module docstring).
+#: drifts by 14.1 mm over 0.46 m of travel; ``fetch-reach-fingers`` gives the same numbers
+#: (1.80e-3, 4.0e-4, 2.67e-2, 1.41e-2 m). Bounds: measured x ~1.7 (module docstring).
 ONE_STEP_M = 3e-3
 FREE_DRIFT_M = 2.5e-2
 
@@ -148,15 +151,29 @@ def fingers_env():
     return fetch_reach.FetchReach(contacts="fingers")
 
 
+@pytest.fixture(scope="module")
+def fingers(fingers_env):
+    """``fetch-reach-fingers``' ``(env, params, reset, step)``: one compile for the module."""
+    env = fingers_env
+    return env, env.default_params(), jax.jit(env.reset), jax.jit(env.step)
+
+
 @pytest.fixture(
     scope="module",
-    params=["contact-free", pytest.param("env-model", marks=pytest.mark.heavy)],
+    params=[
+        pytest.param("fingers", marks=fingers_group),
+        pytest.param("contact-free", marks=[pytest.mark.heavy, robot_group]),
+        pytest.param("env-model", marks=[pytest.mark.heavy, robot_group]),
+    ],
 )
-def fetch(request, robot_env):
-    """``(env, params, reset, step)``; the env's model or its contact-free copy (docstring)."""
-    env = robot_env
+def fetch(request):
+    """``(env, params, reset, step)``: ``fetch-reach-fingers``' compiled programs (shared with
+    the table test), or the env's model or its contact-free copy (module docstring)."""
+    if request.param == "fingers":
+        return request.getfixturevalue("fingers")
+    env = request.getfixturevalue("robot_env")
     if request.param == "contact-free":  # a copy: robot_env keeps the env's own model
-        env = copy.copy(robot_env)
+        env = copy.copy(env)
         env.sim = MjxTask(fetch_reach.reach_xml(), fetch_reach.N_SUBSTEPS, "xml", contact_free)
     return env, env.default_params(), jax.jit(env.reset), jax.jit(env.step)
 
@@ -165,16 +182,18 @@ def fetch(request, robot_env):
 @pytest.mark.parity
 @robot_group
 def test_contact_free_variant_sees_no_contact_in_the_env_model(robot_env):
-    """The env's own (zero-margin) model on CPU: no contact on the test trajectory."""
+    """The env's own (zero-margin) model on CPU: no contact on the test trajectory. The
+    ``fingers`` model's contact pairs are a subset of this model's, so it has none either."""
     ref = CpuFetch(robot_env.sim.mj_model)
     assert max(ref.step(a) for a in ACTIONS) == 0
 
 
 @pytest.mark.slow
 @pytest.mark.parity
-@robot_group
 def test_end_effector_follows_cpu_mujoco(fetch):
     env, params, reset, step = fetch
+    # no contact on the trajectory in the model under test either (CPU MuJoCo, on a copy)
+    assert max(CpuFetch(copy.deepcopy(env.sim.mj_model)).step(a) for a in ACTIONS) == 0
     state = reset(jax.random.key(0), params)
     free, synced = CpuFetch(xml_model()), CpuFetch(xml_model())
     np.testing.assert_allclose(np.asarray(state.obs[:3]), free.grip, atol=1e-3)
@@ -267,13 +286,11 @@ TABLE_ACTIONS = np.concatenate(
 @pytest.mark.slow
 @pytest.mark.parity
 @fingers_group
-def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table(fingers_env):
+def test_fingers_variant_follows_cpu_mujoco_in_contact_with_the_table(fingers):
     """``fetch-reach-fingers`` pressed onto the table: the grip follows CPU MuJoCo on the
     unmodified XML step by step (re-synced) and in a free run, with finger-table contacts
     present in the reference."""
-    env = fingers_env
-    params = env.default_params()
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    env, params, reset, step = fingers
     state = reset(jax.random.key(0), params)
     free, synced = CpuFetch(xml_model()), CpuFetch(xml_model())
     one_step, drift, contacts = [], [], 0
