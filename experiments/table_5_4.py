@@ -27,7 +27,7 @@ Variants (the investigation: which factor moves the LAC-vs-SAC gap):
 - ``sac-matched``: SAC with LAC's tanh networks and learning rates;
 - ``*-detcollect``: training data collected with the policy's mean action after the
   warm-up, as the thesis-era code did for both agents;
-- ``*-han-noterm``, ``*-han-g9.8``, ``*-han-noise``: the LAC paper's env with ONE of its
+- ``*-han-noterm``, ``*-han-gravity``, ``*-han-noise``: the LAC paper's env with ONE of its
   three changes beyond the 20 deg termination undone (no terminal cost, g = 9.8, the
   thesis's 1 N force noise): the factor whose removal closes the gap carries it.
 
@@ -69,7 +69,7 @@ HAN_ENV = "cartpole-cost-han2020"
 #: The LAC paper env's changes besides the 20 deg limit, each undone alone (thesis values).
 HAN_UNDO = (
     ("noterm", "env.terminal_cost=0", "LAC paper env without its terminal cost"),
-    ("g9.8", "env.gravity=9.8", "LAC paper env with g = 9.8"),
+    ("gravity", "env.gravity=9.8", "LAC paper env with g = 9.8"),
     ("noise", "env.force_noise=1.0", "LAC paper env with the 1 N force noise"),
 )
 

@@ -86,6 +86,12 @@ def training_rows(run_dir: Path, config: dict) -> dict:
     return out
 
 
+def base_variant(name: str, variants: dict) -> str:
+    """``"lac-3e5.rerun1"`` -> ``"lac-3e5"``: the variant a rerun repeats; a variant's own
+    name (which may hold a dot, ``lac-alpha3-0.5``) is itself."""
+    return name if name in variants else name.rsplit(".", 1)[0]
+
+
 def collect(root: Path, variants: dict) -> dict:
     """Everything the experiment has produced so far under ``root``.
 
@@ -95,12 +101,10 @@ def collect(root: Path, variants: dict) -> dict:
     out = {}
     dirs = {n: root / n for n in variants}
     for extra in sorted(root.glob("*.*")) if root.is_dir() else []:
-        if extra.name not in variants and extra.name.rsplit(".", 1)[0] in variants:
+        if extra.name not in variants and base_variant(extra.name, variants) in variants:
             dirs[extra.name] = extra
     for name, run_dir in dirs.items():
-        algo, env, sets, steps, what = variants[
-            name if name in variants else name.rsplit(".", 1)[0]
-        ]
+        algo, env, sets, steps, what = variants[base_variant(name, variants)]
         if not (run_dir / runs.METRICS).is_file():
             continue
         config = runs.read_config(run_dir)
@@ -279,7 +283,8 @@ def write(root: Path, results: Path, stem: str, variants: dict) -> list[Path]:
         old = json.loads(paths[0].read_text()).get("variants", {})
         data = {n: old[n] for n in old if n not in data} | data
         order = {n: i for i, n in enumerate(variants)}
-        data = dict(sorted(data.items(), key=lambda kv: order.get(kv[0].split(".")[0], 1e9)))
+        rank = {n: order.get(base_variant(n, variants), len(order)) for n in data}
+        data = dict(sorted(data.items(), key=lambda kv: rank[kv[0]]))
     runs.write_json(paths[0], {"thesis_table_5_4": THESIS, "variants": data})
     runs.atomic_write(paths[1], lambda f: f.write(markdown(data).encode()))
     plot(data, paths[2])
