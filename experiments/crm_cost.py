@@ -23,7 +23,10 @@ length. Also written: the per-evaluation training curves of both runs (``eval/re
 ``eval/violation_rate``; ``eval/safety_cost`` is the learned cost in the learned run),
 and per seed the CRM's agreement with the labels on its own data and where along x (the
 other states 0) the learned cost turns on. Written: ``experiments/results/crm_cost.json``
-(``--quick``: ``crm_cost_quick.json``) with device, versions and wall times.
+(``--quick``: ``crm_cost_quick.json``; with ``--seeds`` or ``--steps`` the name ends in
+``_{seeds}x{steps}``, e.g. ``crm_cost_quick_5x100000.json``) with device, versions and wall
+times, and beside it the ``.png`` of both variants' return and violation-rate curves
+(``--plot JSON`` redraws it from a written JSON).
 
 ``--quick`` (CPU, minutes): 2 seeds, 20 000 env steps, one gradient step (batch 64) per env
 step, relu 64-64 networks, lambda lr 1e-3 (the recipe of the LSAC learning test), a
@@ -35,6 +38,7 @@ Usage::
 
     python -m experiments.crm_cost [--quick] [--seeds 0-4] [--steps N] [--crm-steps N]
         [--episodes 20] [--results DIR]
+    python -m experiments.crm_cost --plot experiments/results/crm_cost_quick.json
 """
 
 from __future__ import annotations
@@ -223,6 +227,44 @@ def run(seeds: list[int], steps: int | None, quick: bool, crm_steps: int, episod
     }
 
 
+def plot(out: dict, path: Path) -> Path:
+    """Training curves of both variants (mean ± 1 sd over seeds): return and violation rate.
+
+    The safety-cost curve is left out on purpose: in the learned run it is the learned
+    cost, not comparable with the hand-written one (the final scores are, and are in the
+    JSON)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lyajax.plotting import band
+
+    steps = np.asarray(out["env_steps"], np.float64)
+    panels = ("eval/return", "eval/violation_rate")
+    fig, axes = plt.subplots(1, len(panels), figsize=(11, 4))
+    for ax, metric in zip(axes, panels):
+        for name in ("hand", "learned"):
+            v = np.asarray(out["variants"][name]["curves"][metric], np.float64)
+            band(ax, steps, v.mean(0), v.std(0), f"LSAC, {name} cost")
+        ax.set_xlabel("env steps (thousands)")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"crm_cost: {out['env']}, {len(out['seeds'])} seeds, {out['date']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def result_stem(quick: bool, seeds: str | None, steps: int | None, n_seeds: int, total: int) -> str:
+    """``crm_cost`` / ``crm_cost_quick``, with ``_{seeds}x{steps}`` when either was given,
+    so a run off the default size never overwrites the default result."""
+    stem = "crm_cost_quick" if quick else "crm_cost"
+    return stem if seeds is None and steps is None else f"{stem}_{n_seeds}x{total}"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="CPU run of a few minutes")
@@ -231,13 +273,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--crm-steps", type=int, default=None, help="CRM Adam steps")
     p.add_argument("--episodes", type=int, default=20, help="scoring episodes per seed")
     p.add_argument("--results", type=Path, default=RESULTS)
+    p.add_argument("--plot", type=Path, metavar="JSON", help="only redraw JSON's plot")
     args = p.parse_args(argv)
+    if args.plot is not None:
+        try:
+            drawn = plot(json.loads(args.plot.read_text()), args.plot.with_suffix(".png"))
+        except (OSError, json.JSONDecodeError) as e:
+            p.error(f"--plot {args.plot}: {e}")
+        except (KeyError, TypeError) as e:
+            p.error(f"--plot {args.plot}: not a crm_cost result (missing {e})")
+        print(f"wrote {drawn}")
+        return 0
     seeds = runs.parse_seeds(args.seeds or ("0-1" if args.quick else "0-4"))
     crm_steps = args.crm_steps or (1000 if args.quick else 5000)
     out = run(list(seeds), args.steps, args.quick, crm_steps, args.episodes)
     args.results.mkdir(parents=True, exist_ok=True)
-    path = args.results / ("crm_cost_quick.json" if args.quick else "crm_cost.json")
+    stem = result_stem(args.quick, args.seeds, args.steps, len(seeds), out["total_steps"])
+    path = args.results / f"{stem}.json"
     path.write_text(json.dumps(out, indent=1))
+    plot(out, path.with_suffix(".png"))
     for name, v in out["variants"].items():
         print(name, v["final_mean"])
     for row in out["crm"]["per_seed"]:

@@ -110,9 +110,44 @@ def test_quick_experiment_runs(tmp_path):
     assert rc == 0
     import json
 
-    out = json.loads((tmp_path / "crm_cost_quick.json").read_text())
+    out = json.loads((tmp_path / "crm_cost_quick_2x4000.json").read_text())
+    assert (tmp_path / "crm_cost_quick_2x4000.png").stat().st_size > 0
     assert set(out["variants"]) == {"hand", "learned"}
     for v in out["variants"].values():
         assert len(v["final_per_seed"]["eval/return"]) == 2
         assert all(np.isfinite(v["final_per_seed"]["eval/safety_cost"]))
     assert out["crm"]["per_seed"][0]["labels"] == 4000  # every transition of the buffer
+
+
+def test_result_names_keep_the_default_results():
+    """A run off the default size gets its own file name; the default names are kept."""
+    from experiments import crm_cost
+
+    assert crm_cost.result_stem(True, None, None, 2, 20_000) == "crm_cost_quick"
+    assert crm_cost.result_stem(False, None, None, 5, 600_000) == "crm_cost"
+    assert crm_cost.result_stem(True, "0-4", 100_000, 5, 100_000) == "crm_cost_quick_5x100000"
+    assert crm_cost.result_stem(False, None, 300_000, 5, 300_000) == "crm_cost_5x300000"
+
+
+def test_plot_redraws_from_json_and_rejects_other_files(tmp_path, capsys):
+    """``--plot JSON`` draws the curves of a written result; a JSON that is not one, or a
+    missing file, is a usage error naming the file."""
+    import json
+
+    from experiments import crm_cost
+
+    rng = np.random.default_rng(0)
+    curves = {m: rng.normal(size=(3, 4)).tolist() for m in crm_cost.CURVES}
+    out = {"env": "cartpole-safe", "seeds": [0, 1, 2], "date": "2026-12-17",
+           "env_steps": [1000, 2000, 3000, 4000],
+           "variants": {"hand": {"curves": curves}, "learned": {"curves": curves}}}  # fmt: skip
+    good = tmp_path / "crm_cost_quick.json"
+    good.write_text(json.dumps(out))
+    assert crm_cost.main(["--plot", str(good)]) == 0
+    assert good.with_suffix(".png").stat().st_size > 0
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"runs": {}}))
+    for bad in (other, tmp_path / "missing.json"):
+        with pytest.raises(SystemExit):
+            crm_cost.main(["--plot", str(bad)])
+        assert str(bad) in capsys.readouterr().err
