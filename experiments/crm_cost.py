@@ -23,7 +23,7 @@ length. Also written: the per-evaluation training curves of both runs (``eval/re
 ``eval/violation_rate``; ``eval/safety_cost`` is the learned cost in the learned run),
 and per seed the CRM's agreement with the labels on its own data and where along x (the
 other states 0) the learned cost turns on. Written: ``experiments/results/crm_cost.json``
-(``--quick``: ``crm_cost_quick.json``; with ``--seeds`` or ``--steps`` the name ends in
+(``--quick``: ``crm_cost_quick.json``; off the default seeds or steps the name ends in
 ``_{seeds}x{steps}``, e.g. ``crm_cost_quick_5x100000.json``) with device, versions and wall
 times, and beside it the ``.png`` of both variants' return and violation-rate curves
 (``--plot JSON`` redraws it from a written JSON).
@@ -54,6 +54,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs_jax  # before the first JAX computation (its XLA:CPU flags)
+from experiments.result_names import size_suffix
 from lyajax import runs
 
 ENV = "cartpole-safe"
@@ -258,13 +259,6 @@ def plot(out: dict, path: Path) -> Path:
     return path
 
 
-def result_stem(quick: bool, seeds: str | None, steps: int | None, n_seeds: int, total: int) -> str:
-    """``crm_cost`` / ``crm_cost_quick``, with ``_{seeds}x{steps}`` when either was given,
-    so a run off the default size never overwrites the default result."""
-    stem = "crm_cost_quick" if quick else "crm_cost"
-    return stem if seeds is None and steps is None else f"{stem}_{n_seeds}x{total}"
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="CPU run of a few minutes")
@@ -284,12 +278,14 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--plot {args.plot}: not a crm_cost result (missing {e})")
         print(f"wrote {drawn}")
         return 0
-    seeds = runs.parse_seeds(args.seeds or ("0-1" if args.quick else "0-4"))
+    default_seeds = runs.parse_seeds("0-1" if args.quick else "0-4")
+    seeds = runs.parse_seeds(args.seeds) if args.seeds else default_seeds
     crm_steps = args.crm_steps or (1000 if args.quick else 5000)
     out = run(list(seeds), args.steps, args.quick, crm_steps, args.episodes)
     args.results.mkdir(parents=True, exist_ok=True)
-    stem = result_stem(args.quick, args.seeds, args.steps, len(seeds), out["total_steps"])
-    path = args.results / f"{stem}.json"
+    default_steps = configs(None, args.quick)[1].total_steps
+    size = size_suffix(seeds, out["total_steps"], default_seeds, default_steps)
+    path = args.results / f"crm_cost{'_quick' if args.quick else ''}{size}.json"
     path.write_text(json.dumps(out, indent=1))
     plot(out, path.with_suffix(".png"))
     for name, v in out["variants"].items():

@@ -24,7 +24,9 @@ the uncompressed and that group-lasso variant: per seed the final evaluation's r
 cost and length and the per-layer compression ratios, the evaluation curves, device,
 versions, wall time, config) and ``reduction_lam{a}_{b}.png``: |W| of the fourth layer
 (256 x 128, the thesis's Figure 2) of seed 0, uncompressed beside compressed, exact zeros
-white.
+white. Off the default seeds or steps the names end in ``_{seeds}x{steps}``
+(``reduction_lam1_1_3x10000.json``: 3 seeds x 10 000 steps), so a smaller run never
+overwrites the default one.
 
 Not resumable: one call trains everything (the full default is a single GPU job).
 
@@ -45,6 +47,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from experiments.result_names import size_suffix
 from lyajax import reduction, runs
 
 ENV = "cartpole-cost"
@@ -188,8 +191,11 @@ def main(argv=None) -> int:
                    "a:b (lambda1 = a, lambda2 = b); default 0.1, quick 150")  # fmt: skip
     p.add_argument("--results", type=Path, default=RESULTS, help="output directory")
     args = p.parse_args(argv)
-    seeds = runs.parse_seeds(args.seeds or ("0-1" if args.quick else "0-4"))
-    steps = args.steps or (1000 if args.quick else 100_000)
+    default_seeds = runs.parse_seeds("0-1" if args.quick else "0-4")
+    default_steps = 1000 if args.quick else 100_000
+    seeds = runs.parse_seeds(args.seeds) if args.seeds else default_seeds
+    steps = args.steps or default_steps
+    size = size_suffix(seeds, steps, default_seeds, default_steps)
     text = args.lambdas or ("150" if args.quick else "0.1")
     try:
         lambdas = parse_lambdas(text)
@@ -220,7 +226,7 @@ def main(argv=None) -> int:
             "eval_curves": {"env_steps_per_eval": loop.eval_every,
                             **{m: np.round(v, 3).tolist() for m, v in mk.items() if m in METRICS}},
         }  # fmt: skip
-        path = args.results / f"{stem}_{tag(pair)}.json"
+        path = args.results / f"{stem}_{tag(pair)}{size}.json"
         runs.write_json(path, record)
         plot(path.with_suffix(".png"), ak)
         for name, v in variants.items():

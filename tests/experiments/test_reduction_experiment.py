@@ -78,6 +78,12 @@ def test_several_lambdas_in_one_program_one_file_each(tmp_path, monkeypatch):
     assert a["eval_curves"]["eval/cost"][1] != b["eval_curves"]["eval/cost"][1]
     assert sorted(p.name for p in tmp_path.glob("*.json")) == [
         "reduction_quick_lam0.1_0.1.json", "reduction_quick_lam1_2.json"]  # fmt: skip
+    # off the default seeds: its own name, the default-size files stay as they are
+    assert reduction.main(["--quick", "--seeds", "0", "--lambdas", "0.1", "--results",
+                           str(tmp_path)]) == 0  # fmt: skip
+    one = json.loads((tmp_path / "reduction_quick_lam0.1_0.1_1x1000.json").read_text())
+    assert one["seeds"] == [0]
+    assert json.loads((tmp_path / "reduction_quick_lam0.1_0.1.json").read_text()) == a
     with pytest.raises(SystemExit):
         reduction.main(["--quick", "--lambdas", "0:0", "--results", str(tmp_path)])
 

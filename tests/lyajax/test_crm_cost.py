@@ -120,13 +120,13 @@ def test_quick_experiment_runs(tmp_path):
 
 
 def test_result_names_keep_the_default_results():
-    """A run off the default size gets its own file name; the default names are kept."""
-    from experiments import crm_cost
+    """A run off its module's default seeds or steps gets its own file name."""
+    from experiments.result_names import size_suffix
 
-    assert crm_cost.result_stem(True, None, None, 2, 20_000) == "crm_cost_quick"
-    assert crm_cost.result_stem(False, None, None, 5, 600_000) == "crm_cost"
-    assert crm_cost.result_stem(True, "0-4", 100_000, 5, 100_000) == "crm_cost_quick_5x100000"
-    assert crm_cost.result_stem(False, None, 300_000, 5, 300_000) == "crm_cost_5x300000"
+    assert size_suffix([0, 1], 20_000, [0, 1], 20_000) == ""
+    assert size_suffix(range(5), 100_000, [0, 1], 20_000) == "_5x100000"
+    assert size_suffix([0, 1], 4000, [0, 1], 20_000) == "_2x4000"
+    assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000"  # other seeds
 
 
 def test_plot_redraws_from_json_and_rejects_other_files(tmp_path, capsys):
