@@ -119,16 +119,6 @@ def test_quick_experiment_runs(tmp_path):
     assert out["crm"]["per_seed"][0]["labels"] == 4000  # every transition of the buffer
 
 
-def test_result_names_keep_the_default_results():
-    """A run off its module's default seeds or steps gets its own file name."""
-    from experiments.result_names import size_suffix
-
-    assert size_suffix([0, 1], 20_000, [0, 1], 20_000) == ""
-    assert size_suffix(range(5), 100_000, [0, 1], 20_000) == "_5x100000"
-    assert size_suffix([0, 1], 4000, [0, 1], 20_000) == "_2x4000"
-    assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000"  # other seeds
-
-
 def test_plot_redraws_from_json_and_rejects_other_files(tmp_path, capsys):
     """``--plot JSON`` draws the curves of a written result; a JSON that is not one, or a
     missing file, is a usage error naming the file."""

@@ -1,0 +1,13 @@
+"""``experiments.result_names``: result files of runs off a module's default size."""
+
+from __future__ import annotations
+
+from experiments.result_names import size_suffix
+
+
+def test_result_names_keep_the_default_results():
+    """A run off its module's default seeds or steps gets its own file name."""
+    assert size_suffix([0, 1], 20_000, [0, 1], 20_000) == ""
+    assert size_suffix(range(5), 100_000, [0, 1], 20_000) == "_5x100000"
+    assert size_suffix([0, 1], 4000, [0, 1], 20_000) == "_2x4000"
+    assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000"  # other seeds
