@@ -16,7 +16,12 @@ _REGISTRY: dict[str, Callable[..., Any]] = {}
 
 
 def register(name: str, factory: Callable[..., Any]) -> None:
-    """Register ``factory(**static_kwargs) -> env`` under ``name``."""
+    """Register ``factory(**static_kwargs) -> env`` under ``name`` (a built-in name is taken)."""
+    _ensure_builtin()
+    _add(name, factory)
+
+
+def _add(name: str, factory: Callable[..., Any]) -> None:
     if name in _REGISTRY:
         raise ValueError(f"environment {name!r} is already registered")
     _REGISTRY[name] = factory
@@ -135,6 +140,9 @@ def _ensure_builtin() -> None:
         return
     with _LOCK:
         if not _LOADED:
-            from envs_jax import classic, mjx, pong  # noqa: F401  (register on import; mjx lazily)
+            from envs_jax import classic, mjx, pong
 
+            for package in (classic, mjx, pong):
+                for name, factory in package.ENVS.items():
+                    _add(name, factory)
             _LOADED = True

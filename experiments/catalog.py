@@ -1,4 +1,4 @@
-"""The learning-curve experiments of the thesis, one :class:`~experiments.learning.Experiment`
+"""The learning-curve experiments of the thesis, one :class:`~experiments.experiment.Experiment`
 record each; every record has a thin entry module of its name
 (``python -m experiments.<name> [--quick]``, see :mod:`experiments.learning`).
 
@@ -10,7 +10,8 @@ line's parallel envs per seed on the MJX tasks), 10 seeds (``--seeds 0-9``).
 
 from __future__ import annotations
 
-from experiments.learning import Experiment, cmdp_runs, mdp_runs
+from experiments.experiment import Experiment
+from experiments.learning import cmdp_runs, mdp_runs
 
 LAC_METRICS = ("eval/cost", "eval/length")  # the MDP figures plot the cost, not a return
 SIX_CMDP_CLAIM = (  # the MJX CMDP figures (Ant-Safe, HalfCheetah-Safe) make one claim

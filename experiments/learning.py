@@ -21,13 +21,13 @@ smoke run for the tests); its results go to ``<name>_quick.*``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
 from experiments import budgets, harness, learning_args, tables
+from experiments.experiment import Experiment
 from lyajax import runs
 
 OFF_QUICK = (
@@ -45,25 +45,6 @@ ON_QUICK = (
     "num_minibatches=4",
 )
 ON_POLICY = ("ppo", "lppo", "sppo", "cpo", "lcpo")
-
-
-@dataclasses.dataclass(frozen=True)
-class Experiment:
-    """One figure group.
-
-    Attributes:
-        name: file stem of the results.
-        claim: the thesis's claim, one sentence.
-        runs: ``label -> (algo, env, --set items, env steps per seed or None)``, or with
-            a fifth element, ``--sweep`` items: the run is one swept program
-            (:mod:`lyajax.sweep`) and each grid point is reported as ``label point``.
-        metrics: ``metrics.csv`` columns of the figure (e.g. ``eval/return``).
-    """
-
-    name: str
-    claim: str
-    runs: dict
-    metrics: tuple = ("eval/return", "eval/safety_cost")
 
 
 def cmdp_runs(env: str) -> dict:

@@ -9,12 +9,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from experiments import harness
-
-if TYPE_CHECKING:
-    from experiments.learning import Experiment
+from experiments.experiment import Experiment
 
 
 def parser(exp: Experiment) -> argparse.ArgumentParser:

@@ -31,6 +31,7 @@ import sys
 
 import envs_jax  # noqa: F401  (first: its XLA:CPU flags must precede JAX's backends)
 from experiments import learning
+from experiments.experiment import Experiment
 
 ENV = "pong-safe"
 STEPS = 20_000_000  # thesis §5-1-5
@@ -55,12 +56,12 @@ CLAIM = (
 )
 
 
-def experiment(quick: bool = False) -> learning.Experiment:
+def experiment(quick: bool = False) -> Experiment:
     """The full experiment, or its CPU smoke version (name ``pong_safe_quick``)."""
     loop, steps = (QUICK_LOOP, 16) if quick else (LOOP, STEPS)
     runs = {algo: (algo, ENV, loop, steps) for algo in ("lppo", "ppo")}
     name = "pong_safe_quick" if quick else "pong_safe"
-    return learning.Experiment(name=name, claim=CLAIM, runs=runs, metrics=METRICS)
+    return Experiment(name=name, claim=CLAIM, runs=runs, metrics=METRICS)
 
 
 EXPERIMENT = experiment()

@@ -1,17 +1,13 @@
 """Classic-control environments of thesis §5-1 (pure jax.numpy ODEs).
 
-Each module exposes ``ENVS: dict[name, factory]``; importing this package registers them.
+Each module exposes ``ENVS: dict[name, factory]``; this package's ``ENVS`` joins them, and
+:mod:`envs_jax.registry` registers them on first use.
 """
 
-from envs_jax.registry import register
+from envs_jax.classic import car, cartpole, point_circle, quadrotor
 
-
-def _register_all() -> None:
-    from envs_jax.classic import car, cartpole, point_circle, quadrotor
-
-    for module in (cartpole, point_circle, car, quadrotor):
-        for name, factory in module.ENVS.items():
-            register(name, factory)
-
-
-_register_all()
+ENVS = {
+    name: factory
+    for module in (cartpole, point_circle, car, quadrotor)
+    for name, factory in module.ENVS.items()
+}

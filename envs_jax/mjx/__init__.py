@@ -8,8 +8,6 @@ finger contacts). ``*-fast`` = the cheap solver variant (``envs_jax.mjx.base.SOL
 Rendering: ``envs_jax.mjx.render``.
 """
 
-from envs_jax.registry import register
-
 _NAMES = {
     "halfcheetah-safe": ("half_cheetah", "HalfCheetah", {"task": "safe"}),
     "halfcheetah-safe-fast": ("half_cheetah", "HalfCheetah", {"task": "safe", "solver": "fast"}),
@@ -34,5 +32,5 @@ def _factory(module: str, cls: str, kwargs: dict):
     return make
 
 
-for _name, (_module, _cls, _kwargs) in _NAMES.items():
-    register(_name, _factory(_module, _cls, _kwargs))
+#: name -> factory, registered by :mod:`envs_jax.registry` (mujoco loads on the first make).
+ENVS = {name: _factory(module, cls, kwargs) for name, (module, cls, kwargs) in _NAMES.items()}

@@ -2,16 +2,7 @@
 
 Modules: ``game`` (rules, one emulator frame), ``render`` (grey screen, 84x84 preprocessing,
 the paddle locator), ``env`` (the env protocol: frame skip, frame stack, eq. 5-10).
+``ENVS`` (name -> factory) is what :mod:`envs_jax.registry` registers.
 """
 
-from envs_jax.registry import register
-
-
-def _register_all() -> None:
-    from envs_jax.pong import env
-
-    for name, factory in env.ENVS.items():
-        register(name, factory)
-
-
-_register_all()
+from envs_jax.pong.env import ENVS  # noqa: F401  (registered by envs_jax.registry)
