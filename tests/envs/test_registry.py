@@ -1,5 +1,8 @@
 """Registry: names, unknown names and overrides give clear errors, overrides take effect."""
 
+import subprocess
+import sys
+
 import jax
 import numpy as np
 import pytest
@@ -50,3 +53,20 @@ def test_vector_override_keeps_float32():
 def test_duplicate_registration_is_rejected():
     with pytest.raises(ValueError, match="already registered"):
         register("quadrotor-cost", lambda: None)
+
+
+def test_a_built_in_name_is_refused_before_any_make():
+    """In a fresh process (no env made yet) a clash is refused and the built-ins still work."""
+    code = (
+        "import envs_jax\n"
+        "try:\n"
+        "    envs_jax.register('cartpole-cost', lambda: None)\n"
+        "except ValueError as e:\n"
+        "    print('refused:', e)\n"
+        "print(type(envs_jax.make('cartpole-cost')[0].unwrapped).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = out.stdout.splitlines()
+    assert lines[0] == "refused: environment 'cartpole-cost' is already registered"
+    assert lines[1] == "CartPole"
