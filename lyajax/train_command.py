@@ -37,9 +37,10 @@ class _Job(NamedTuple):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    """``lyajax train``: new run (``--algo/--env/--out``) or ``--resume RUN_DIR``; a
+    """``lyajax train``: new run (``--algo/--env``, ``--out``) or ``--resume RUN_DIR``; a
     ``--sweep`` with static fields trains its groups one after the other."""
     started = time.monotonic()
+    _default_out(args)
     _check_train_args(args)
     if args.compile_cache:
         enable_compile_cache(args.compile_cache)
@@ -161,6 +162,24 @@ def _merge_groups(parent: Path, jobs: Sequence[_Job]) -> None:
     runs.atomic_write(parent / runs.METRICS, lambda f: f.write(text.encode()))
 
 
+#: Parent of the run directories that ``lyajax train`` names itself when ``--out`` is absent.
+DEFAULT_RUNS = Path("runs")
+
+
+def _default_out(args: argparse.Namespace) -> None:
+    """A new run without ``--out`` goes to ``runs/<algo>-<env>-<UTC time>`` (said on stderr)."""
+    if args.resume or args.out or not (args.algo and args.env):
+        return
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    out = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}"
+    for k in range(1, 100):  # two runs started in the same second get -2, -3, ...
+        if not out.exists():
+            break
+        out = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}-{k + 1}"
+    args.out = str(out)
+    print(f"run directory: {out} (no --out given)", file=sys.stderr)
+
+
 def _check_train_args(args: argparse.Namespace) -> None:
     """The ``lyajax train`` options that need no build, checked before anything else."""
     if args.resume:
@@ -171,7 +190,7 @@ def _check_train_args(args: argparse.Namespace) -> None:
                 f"--resume takes its settings from config.json; drop {given or '--set/--force'}"
             )
     else:
-        missing = [f"--{k}" for k in ("algo", "env", "out") if not getattr(args, k)]
+        missing = [f"--{k}" for k in ("algo", "env") if not getattr(args, k)]
         if missing:
             raise ValueError(f"lyajax train needs {', '.join(missing)} (or --resume RUN_DIR)")
     if args.max_chunks is not None and args.max_chunks < 1:
@@ -262,7 +281,9 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--env", help="environment (see `lyajax list`)")
     t.add_argument("--seeds", help="seeds, e.g. 0-9 or 0,3,5 (default 0)")
     t.add_argument("--steps", type=int, help="env steps per seed (default: the thesis budget)")
-    t.add_argument("--out", help="run directory to create")
+    t.add_argument(
+        "--out", help="run directory to create (default runs/<algo>-<env>-<UTC date-time>)"
+    )
     cli_options.add_repeated(
         t,
         "--set",

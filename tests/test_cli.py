@@ -224,7 +224,7 @@ def test_nan_stops_and_keeps_rows(fake, tmp_path, capsys):
         (["--algo", "fake", "--env", "fake-env", "--seeds", "3-1"], "--seeds = '3-1'"),
         (["--algo", "fake", "--env", "fake-env", "--set", "env.nope=1"], "unknown override"),
         (["--algo", "fake", "--env", "fake-env", "--chunk-evals", "0"], "--chunk-evals = 0"),
-        (["--algo", "fake"], "needs --env, --out"),
+        (["--algo", "fake"], "needs --env (or --resume RUN_DIR)"),
     ],
 )
 def test_bad_input(fake, tmp_path, capsys, extra, message):
@@ -235,6 +235,17 @@ def test_bad_input(fake, tmp_path, capsys, extra, message):
     err = capsys.readouterr().err
     assert message in err
     assert not (tmp_path / "x").exists()  # nothing created before the input is valid
+
+
+def test_train_without_out_names_its_run_directory(fake, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["train", "--no-progress", "--algo", "fake", "--env", "fake-env", "--steps", "300"]
+    assert cli.main(argv) == 0 and cli.main(argv) == 0
+    made = sorted(p.relative_to(tmp_path) for p in (tmp_path / "runs").iterdir())
+    assert len(made) == 2 and all(p.name.startswith("fake-fake-env-") for p in made)
+    err = capsys.readouterr().err
+    assert all(f"run directory: {p} (no --out given)" in err for p in made)
+    assert all((tmp_path / p / runs.METRICS).exists() for p in made)
 
 
 def test_unknown_field_lists_fields(fake, tmp_path, capsys):
