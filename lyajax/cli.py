@@ -85,12 +85,16 @@ def make_parser() -> argparse.ArgumentParser:
 
     add_eval_parser(sub)
     importlib.import_module("lyajax.certify").register(sub)
+    p.commands = sub.choices  # main() reports a sub-command's unknown options with its usage
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``lyajax``; returns the exit status (2: bad input, 1: run failed)."""
-    args = make_parser().parse_args(argv)
+    parser = make_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return args.fn(args)
     except (ValueError, FileExistsError) as e:

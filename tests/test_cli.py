@@ -248,6 +248,17 @@ def test_train_without_out_names_its_run_directory(fake, tmp_path, capsys, monke
     assert all((tmp_path / p / runs.METRICS).exists() for p in made)
 
 
+@pytest.mark.parametrize("command", ["train", "plot", "eval", "certify"])
+def test_unknown_option_is_reported_by_its_sub_command(command, capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli.main(
+            [command] + ([] if command == "train" else ["some_dir"]) + ["--no-such-option", "1"]
+        )
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and f"usage: lyajax {command} " in err
+    assert f"lyajax {command}: error: unrecognized arguments: --no-such-option 1" in err
+
+
 def test_unknown_field_lists_fields(fake, tmp_path, capsys):
     train(tmp_path, "--set", "bogus=1")
     err = capsys.readouterr().err
