@@ -28,7 +28,7 @@ CASES = [
     (["train", "--algo", "sac", "--env", "nope", "--out", "{out}"], "unknown environment 'nope'"),
     (["train", "--algo", "sac", "--env", "cartpole-cots", "--out", "{out}"],
      "did you mean cartpole-cost"),
-    (["train", "--algo", "sac", "--env", "cartpole-cost"], "needs --out"),
+    (["train", "--algo", "sac"], "needs --env (or --resume RUN_DIR)"),
     (["train", "--env", "cartpole-cost", "--out", "{out}"], "needs --algo"),
     # seeds
     (NEW + ["--out", "{out}", "--seeds", "3-1"], "--seeds = '3-1'"),
