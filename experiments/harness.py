@@ -71,6 +71,11 @@ def train(
     return time.perf_counter() - t0
 
 
+def has_run(out: Path) -> bool:
+    """Whether ``out`` is a run directory (a training started there; maybe not finished)."""
+    return (out / runs.CONFIG).is_file()
+
+
 def impulse_conditions(forces: Sequence[float], at: int) -> list:
     """One condition per force of a single impulse at step ``at``."""
     dists = [

@@ -140,6 +140,9 @@ def run_variant(name: str, spec: tuple, args: argparse.Namespace, stages: set) -
         )
         harness.log(f"{name}: trained in {wall:.0f} s")
     if "eval" in stages:
+        if not harness.has_run(out):  # e.g. not started after an earlier run was stopped
+            harness.log(f"{name}: not trained, so not evaluated")
+            return
         forces = (0, 100, 200) if args.quick else FORCES
         for ev, at, episodes, seeds in protocols(name, args.quick):
             conds = harness.impulse_conditions(forces, at)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
-from experiments import table_5_4
+from experiments import harness, table_5_4
 
 
 def test_quick_run_writes_tables_and_resumes(tmp_path):
@@ -46,3 +47,14 @@ def test_report_keeps_variants_whose_runs_are_elsewhere(tmp_path):
     assert list(new)[:3] == ["lac", "lac-3e5", "lac-3e5.rerun1"]  # a rerun beside its base
     md = (tmp_path / "table_5_4.md").read_text()
     assert all(f"| {name} |" in md for name in old)
+
+
+def test_a_variant_not_started_after_a_stop_is_not_evaluated(tmp_path, monkeypatch, capsys):
+    """After a stopped training (SIGTERM) the next variant trains nothing; its evaluation is
+    skipped with a message instead of failing on the missing run directory."""
+    monkeypatch.setattr(harness, "_STOPPED", True)
+    args = argparse.Namespace(root=tmp_path, quick=True, seeds="0-1")
+    name = "sac-detcollect"
+    table_5_4.run_variant(name, table_5_4.variants()[name], args, {"train", "eval"})
+    assert f"{name}: not trained, so not evaluated" in capsys.readouterr().err
+    assert not (tmp_path / name).exists()
