@@ -29,7 +29,6 @@ from typing import Any
 
 import jax
 
-import envs_jax  # noqa: F401  (before the first JAX computation: its XLA flags)
 from benchmarks import common
 from lyajax import builder
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import sys
 
-import envs_jax  # noqa: F401  (first: its XLA:CPU flags must precede JAX's backends)
 from experiments import learning
 from experiments.experiment import Experiment
 

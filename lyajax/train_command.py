@@ -171,11 +171,10 @@ def _default_out(args: argparse.Namespace) -> None:
     if args.resume or args.out or not (args.algo and args.env):
         return
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    out = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}"
-    for k in range(1, 100):  # two runs started in the same second get -2, -3, ...
-        if not out.exists():
-            break
-        out = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}-{k + 1}"
+    out, k = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}", 1
+    while out.exists():  # two runs started in the same second get -2, -3, ...
+        k += 1
+        out = DEFAULT_RUNS / f"{args.algo}-{args.env}-{stamp}-{k}"
     args.out = str(out)
     print(f"run directory: {out} (no --out given)", file=sys.stderr)
 
@@ -241,8 +240,7 @@ def _num_devices(devices: str | None) -> int:
         return 1
     import jax
 
-    import envs_jax  # noqa: F401  (sets its XLA flags before JAX's backends start)
-    from lyajax import parallel
+    from lyajax import parallel  # (import lyajax has set envs_jax's XLA flags already)
 
     count = parallel.parse_devices(devices) or jax.device_count()
     parallel.make_mesh(count)
