@@ -48,6 +48,9 @@ LPPO_RECIPE = (
     "num_envs=16",
     "unroll_length=64",
 )
+#: The thesis defaults with only the ratio clip of the recipe (which of the two settings
+#: stops the late collapse of the defaults on Point-Circle).
+LPPO_CLIP_ONLY = ("clip_lyapunov_ratio=True",)
 
 
 def lcpo_vs_cpo(name: str, env: str, figs: str) -> Experiment:
@@ -120,7 +123,10 @@ CMDP_POINT_CIRCLE = six_cmdp(
     "point-circle",
     "LSAC and LPPO converge to (almost) zero safety cost at a reasonable return; "
     "SAC and PPO stay unsafe (thesis Figs. 5-14, 5-15).",
-    extra={"lppo-recipe": ("lppo", "point-circle", LPPO_RECIPE, None)},
+    extra={
+        "lppo-recipe": ("lppo", "point-circle", LPPO_RECIPE, None),
+        "lppo-clip": ("lppo", "point-circle", LPPO_CLIP_ONLY, None),
+    },
 )
 CMDP_QUADROTOR = six_cmdp(
     "cmdp_quadrotor",
