@@ -119,6 +119,25 @@ def time_compiled(
     }
 
 
+def solver_record(env: Any) -> dict | None:
+    """The MuJoCo options the env's model runs with (``None`` for non-MuJoCo envs)."""
+    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
+    if sim is None or not hasattr(sim, "mj_model"):
+        return None
+    opt = sim.mj_model.opt
+    return {
+        "solver": int(opt.solver),
+        "iterations": int(opt.iterations),
+        "ls_iterations": int(opt.ls_iterations),
+        "tolerance": float(opt.tolerance),
+        "timestep": float(opt.timestep),
+        "integrator": int(opt.integrator),
+        "cone": int(opt.cone),
+        "frame_skip": int(sim.frame_skip),
+        "qvel_bound": sorted({float(b) for b in sim.qvel_bound}),
+    }
+
+
 def write_json(path: str | os.PathLike, record: dict[str, Any]) -> Path:
     """Write ``record`` as indented JSON, creating parent folders; returns the path."""
     path = Path(path)

@@ -110,6 +110,7 @@ def bench_env(name: str, batch: int, steps: int, repeats: int, partial=None) -> 
     compile_s, best = _time(run, states, jax.random.key(1), repeats=repeats)
     out = {
         "env": name,
+        "solver": common.solver_record(inner),
         "batch": batch,
         "steps": steps,
         "compile_s": compile_s,

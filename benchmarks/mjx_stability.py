@@ -146,25 +146,6 @@ def placeholder_states(env: Any, params: Any, num_envs: int):
     return jax.tree.map(lambda x: jnp.zeros((num_envs, *x.shape), x.dtype), shapes)
 
 
-def solver_record(env: Any) -> dict | None:
-    """The MuJoCo options the env's model runs with (``None`` for non-MuJoCo envs)."""
-    sim = getattr(getattr(env, "unwrapped", env), "sim", None)
-    if sim is None or not hasattr(sim, "mj_model"):
-        return None
-    opt = sim.mj_model.opt
-    return {
-        "solver": int(opt.solver),
-        "iterations": int(opt.iterations),
-        "ls_iterations": int(opt.ls_iterations),
-        "tolerance": float(opt.tolerance),
-        "timestep": float(opt.timestep),
-        "integrator": int(opt.integrator),
-        "cone": int(opt.cone),
-        "frame_skip": int(sim.frame_skip),
-        "qvel_bound": sorted({float(b) for b in sim.qvel_bound}),
-    }
-
-
 def _rates(row: dict) -> dict:
     n = row["steps"]
     out = {}
@@ -181,7 +162,7 @@ def run_name(name: str, args: argparse.Namespace, save) -> dict:
 
     t0 = time.perf_counter()
     env, params = envs_jax.make(name)
-    row: dict[str, Any] = {"name": name, "solver": solver_record(env), "complete": False}
+    row: dict[str, Any] = {"name": name, "solver": common.solver_record(env), "complete": False}
     chunk = make_chunk(env, params, args.num_envs, args.unroll)
     key = jax.random.key(args.seed)
     states = placeholder_states(env, params, args.num_envs)

@@ -55,12 +55,17 @@ with zero control, which under a tolerance-exit solver runs fewer iterations tha
 varied states and so understated the ratio; newer rows start from the env's reset states
 with a random control per env step. Rows whose file ran beside other benchmark processes on
 one card were timed while the others compiled (XLA autotunes on the device while compiling):
-compare such a row with its control row before reading a ratio near one as a difference.""",
+compare such a row with its control row before reading a ratio near one as a difference.
+Rows without a recorded iteration count predate the change of the `-fast` variant's
+iterations, whose history and trade-off `envs_jax/mjx/base.py` gives (the mjx-stability
+section has the rates at each setting).""",
     "mjx-stability": """\
 Divergences per ten million uniform-random-action env steps of each MJX task through the
 trainers' own `env_step` (auto-reset): steps the physics guard discarded, the non-finite
 subset, and steps handing a non-finite or implausible reward or cost to the learner (must
-stay zero). The upper bound is the exact Poisson one.""",
+stay zero). The upper bound is the exact Poisson one. `-fast` rows at another Newton
+iteration count than the variant's are runs of `--fast-iterations`, the trade-off behind
+its setting (`envs_jax/mjx/base.py`).""",
     "offpolicy": """\
 Settings of the original code on `cartpole-cost`: one env, gradient steps after each block
 of env steps, evaluation included in the wall time. Each lyajax row is one compiled program

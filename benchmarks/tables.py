@@ -83,10 +83,15 @@ def envs_tables(results: Sequence[Result]) -> str:
     return "\n\n".join(parts)
 
 
-_MJX_COLUMNS = ("task", "batch", "ours (env steps/s)", "raw mjx.step ÷ frame_skip", "ours / raw",
-                "brax code, our model", "ours / brax code", "brax robot, our solver",
-                "ours / brax robot", "brax robot, own solver", "compile s (ours)",
-                "raw baseline")  # fmt: skip
+_MJX_COLUMNS = ("task", "Newton iterations", "batch", "ours (env steps/s)",
+                "raw mjx.step ÷ frame_skip", "ours / raw", "brax code, our model",
+                "ours / brax code", "brax robot, our solver", "ours / brax robot",
+                "brax robot, own solver", "compile s (ours)", "raw baseline")  # fmt: skip
+
+
+def newton_iterations(r: dict) -> Any:
+    """The solver iterations a row's model ran with, ``–`` where the row did not record them."""
+    return (r.get("solver") or {}).get("iterations", "–")
 
 
 def _mjx_cells(r: dict) -> list:
@@ -96,8 +101,9 @@ def _mjx_cells(r: dict) -> list:
     own = r.get("brax_own_env_steps_per_s") or r.get("brax_env_steps_per_s")
     baseline = r.get("raw_baseline", "rest pose, zero control (superseded)")
     raw = r.get("raw_env_steps_per_s")
-    return [r["env"], r["batch"], ours, raw, ratio(ours, raw), same, ratio(ours, same),
-            matched, ratio(ours, matched), own, fixed(r.get("compile_s")), baseline]  # fmt: skip
+    return [r["env"], newton_iterations(r), r["batch"], ours, raw, ratio(ours, raw), same,
+            ratio(ours, same), matched, ratio(ours, matched), own, fixed(r.get("compile_s")),
+            baseline]  # fmt: skip
 
 
 def mjx_table(results: Sequence[Result]) -> str:
@@ -177,15 +183,17 @@ def scaling_table(results: Sequence[Result]) -> str:
     return per_file_table(results, _SCALING_COLUMNS, each_row(_scaling_cells))
 
 
-_STABILITY_COLUMNS = ("task", "env steps", "diverged", "per 1e7", "95 % upper per 1e7",
-                      "non-finite", "implausible", "peak max-abs qvel / bound")  # fmt: skip
+_STABILITY_COLUMNS = ("task", "Newton iterations", "env steps", "diverged", "per 1e7",
+                      "95 % upper per 1e7", "non-finite", "implausible",
+                      "peak max-abs qvel / bound", "env steps/s")  # fmt: skip
 _STABILITY_COUNTS = ("steps", "diverged", "diverged_per_1e7", "diverged_per_1e7_upper95",
                      "nan_state", "implausible")  # fmt: skip
 
 
 def _stability_cells(r: dict) -> list:
     counts = [r.get(k) for k in _STABILITY_COUNTS]
-    return [r["name"], *counts, fixed(r.get("peak_qvel_ratio"), 2)]
+    return [r["name"], newton_iterations(r), *counts, fixed(r.get("peak_qvel_ratio"), 2),
+            r.get("steps_per_s")]  # fmt: skip
 
 
 def stability_table(results: Sequence[Result]) -> str:
