@@ -36,7 +36,7 @@ is discarded (the previous state kept, so v_x = 0), ends the episode as truncate
 (``info["nan_action"]``), as in every env.
 
 Solver: ``"xml"`` (default: Newton, 100 iterations, 50 line-search steps, RK4 as in CPU
-MuJoCo) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; the integrator stays RK4).
+MuJoCo) or ``"fast"`` (Newton, 2 iterations, 4 line-search steps; the integrator stays RK4).
 Checked by ``tests/envs/mjx/test_mjx_ant.py``: MJX vs ``mujoco.mj_step`` re-synced every
 step (elliptic-cone copy of the model: qpos 9e-5, qvel 2.3e-3; the XML's pyramidal cone
 differs at contact onsets because MuJoCo 4.0.1 and MJX 3.17 orient capsule-plane contact

@@ -12,16 +12,31 @@ Solver variants:
 * ``"xml"`` (default): the XML's own options, i.e. what CPU MuJoCo (and so
   gymnasium) uses. For gymnasium's ``half_cheetah.xml`` and ``ant.xml`` that is
   Newton, 100 iterations, 50 line-search steps, tolerance 1e-8.
-* ``"fast"``: Newton, 1 iteration, 4 line-search steps (brax's MJX ant setting).
-  Its drift from CPU MuJoCo is measured by ``tests/envs/mjx/test_mjx_halfcheetah.py``
-  (``test_fast_solver_drift``).
-  It is not safe to train HalfCheetah on: ``benchmarks/mjx_stability.py`` on CPU (MJX 3.17,
-  float32, 64 envs, 256 k uniform-random-action steps, December 2026) counted 4 diverged
-  steps (156 per 1e7) and 153 accepted steps with safety cost above 1e3 (root speed up to
-  51 m/s; the XML solver peaks at 3.3 m/s); Newton with 2 iterations (``--fast-iterations
-  2``) gave none of either (largest safety cost 2.6), at 0.55x the 1-iteration CPU rate.
-  CPU MuJoCo agrees: 3 blow-ups in 1e5 steps at 1 iteration, none in 1e6 at 2. Ant is
-  stable at every setting tried (0 in 1.0e5 MJX and 4e4 CPU MuJoCo steps).
+* ``"fast"``: Newton, 2 iterations, 4 line-search steps. Its drift from CPU MuJoCo is
+  measured by ``tests/envs/mjx/test_mjx_halfcheetah.py`` (``test_fast_solver_drift``).
+  Until 2026-12-17 it was brax's MJX ant setting, 1 iteration, which is not safe to train
+  HalfCheetah on. ``benchmarks/mjx_stability.py`` (4096 envs, 1e7 uniform-random-action env
+  steps, one NVIDIA H100, MJX 3.17.0, float32, 2026-12-17; files
+  ``benchmarks/results/mjx-stability_nvidia_h100_80gb_hbm3_2026-12-17_*.json``) counted,
+  for ``halfcheetah-safe-fast``:
+
+  ========== ======================= =================== =================== ============
+  iterations diverged per 1e7        accepted, |b| > 1e3 peak |qvel| / bound env steps/s
+  ========== ======================= =================== =================== ============
+  1          135                     2.6 k per 1e7       0.99                1.02 M
+  2          0 (95 % upper: 3.0)     0                   0.19                617 k
+  4          0 (95 % upper: 3.0)     0                   0.10                429 k
+  ========== ======================= =================== =================== ============
+
+  Two iterations remove both the blow-ups and the wrong-but-finite physics (at 1 iteration
+  the cheetah's root reaches tens of m/s, and safety costs up to 5.6e3 pass the guard) at
+  0.60x the 1-iteration rate; 4 iterations buy nothing measurable for another 0.69x.
+  ``ant-safe-fast`` is clean at both 1 and 2 iterations (0 in 4.9 M and 6.1 M steps; 242 k and
+  150 k env steps/s). One variant serves both tasks, and it takes the safer setting. CPU MuJoCo
+  agrees (December 2026): 3 blow-ups in 1e5 steps at 1 iteration, none in 1e6 at 2. The XML
+  solver (``halfcheetah-safe``) ran 1.2 M steps without one at 70.5 k env steps/s. What these
+  counts cannot show is the rate the goal of 1 per 1e8 steps asks about: that needs 3e8
+  steps per name without an event.
 
 Physics failure policy (what a learner may see). After every substep the guard checks
 the velocities against a bound derived from the model (:func:`velocity_bound`):
@@ -35,10 +50,11 @@ substep, which no integrator resolves (the angle aliases); a translational DOF b
 extent / h crosses the whole model in one substep. Either means the solve has exploded.
 HalfCheetah and Ant (h = 0.01 s, extent 8 m): 314 rad/s and 800 m/s. Under uniform random
 actions, 100 episodes of CPU MuJoCo 4.0.1 with the XML solver peak at 25 rad/s (cheetah)
-and 19 rad/s (ant), 8 % and 6 % of the bound; with the ``fast`` solver's settings the
-cheetah's joints reach 294 rad/s (94 %), the ant's 20 rad/s. ``qacc`` is not bounded: it is
-integrated into ``qvel`` in the same substep (so a blow-up shows there), and contact onsets
-legitimately reach |qacc| 2.8e3 (cheetah, XML solver; 3.6e4 with the ``fast`` settings).
+and 19 rad/s (ant), 8 % and 6 % of the bound; with the former 1-iteration ``fast``
+settings the cheetah's joints reach 294 rad/s (94 %), the ant's 20 rad/s. ``qacc`` is not
+bounded: it is integrated into ``qvel`` in the same substep (so a blow-up shows there),
+and contact onsets legitimately reach |qacc| 2.8e3 (cheetah, XML solver; 3.6e4 with the
+1-iteration settings).
 
 If any substep exceeds the bound, or the final ``qpos``/``qvel``/``qacc`` is non-finite,
 the new ``mjx.Data`` is discarded and the previous (finite, in-bound) one kept, so
@@ -70,7 +86,7 @@ from envs_jax.base import f32
 #: Solver variants: ``None`` keeps the XML's options (= CPU MuJoCo).
 SOLVERS: dict[str, dict | None] = {
     "xml": None,
-    "fast": {"solver": "NEWTON", "iterations": 1, "ls_iterations": 4},
+    "fast": {"solver": "NEWTON", "iterations": 2, "ls_iterations": 4},
 }
 
 

@@ -37,7 +37,7 @@ or become non-finite, is discarded (the previous state kept, so v = 0), ends the
 truncated, and sets ``info["diverged"]`` (``info["nan_state"]`` too if non-finite).
 
 Solver: ``solver="xml"`` (default, = CPU MuJoCo: Newton, 100 iterations, 50 line-search
-steps) or ``"fast"`` (Newton, 1 iteration, 4 line-search steps; names ``*-fast``).
+steps) or ``"fast"`` (Newton, 2 iterations, 4 line-search steps; names ``*-fast``).
 Checked by ``tests/envs/mjx/test_mjx_halfcheetah.py`` (MJX vs ``mujoco.mj_step``, and reward /
 safety cost vs gymnasium's own HalfCheetah-v5).
 """

@@ -185,7 +185,7 @@ def test_trainer_transitions_never_exceed_the_bound(safe):
 
 
 def test_fast_solver_drift(safe, resync_parity):
-    """halfcheetah-safe-fast (Newton, 1 iteration, 4 line-search steps) vs the XML solver on CPU.
+    """halfcheetah-safe-fast (Newton, 2 iterations, 4 line-search steps) vs the XML solver on CPU.
 
     The start state is the XML-solver env's reset from the same key (the module's ``safe``
     program): both resets draw the same qpos and qvel, and ``mjx.step`` recomputes all else
