@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 from benchmarks.adapters import Result
 from benchmarks.common import format_number as num
+from benchmarks.tables import FAMILY
 
 
 def _span(values: Sequence[float], digits: int = 2) -> str:
@@ -124,10 +125,34 @@ def onpolicy_sentence(results: Sequence[Result]) -> str | None:
     return text + f" ({_where([res])})"
 
 
+def mjx_train_sentence(results: Sequence[Result]) -> str | None:
+    files = [r for r in _gpu(results, "mjx-train") if any(x["impl"] == "sb3" for x in r.rows)]
+    if not files:
+        return None
+    res = files[-1]
+    sb3 = {x["algo"]: x.get("env_steps_per_s") for x in res.rows if x["impl"] == "sb3"}
+    parts = []
+    for r in res.rows:
+        peer = sb3.get(FAMILY.get(r["algo"], ""))
+        if r["impl"] == "sb3" or not r.get("env_steps_per_s") or not peer:
+            continue
+        parts.append(
+            f"{r['algo'].upper()} on `{r['env']}` {num(r['env_steps_per_s'])} seed-steps/s "
+            f"with {r['seeds']} seeds ({r['env_steps_per_s'] / peer:.1f}x SB3 "
+            f"{FAMILY[r['algo']].upper()})"
+        )
+    if not parts:
+        return None
+    return (
+        f"`lyajax train` at its MJX defaults: {', '.join(parts)}, against Stable-Baselines3 on "
+        f"gymnasium's CPU `HalfCheetah-v5` in one process ({_where([res])})"
+    )
+
+
 def headline(results: Sequence[Result]) -> str:
     """The README block: a lead line, then one bullet per suite with GPU results."""
     found = [f(results) for f in (envs_sentence, offpolicy_sentence, mjx_sentence,
-                                  onpolicy_sentence)]  # fmt: skip
+                                  onpolicy_sentence, mjx_train_sentence)]  # fmt: skip
     found = [s for s in found if s]
     if not found:
         return "No GPU benchmark results are recorded yet."

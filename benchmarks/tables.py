@@ -200,7 +200,8 @@ def stability_table(results: Sequence[Result]) -> str:
     return per_file_table(results, _STABILITY_COLUMNS, each_row(_stability_cells))
 
 
-_FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
+#: The Stable-Baselines3 algorithm each of ours is compared with.
+FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
 _MJX_TRAIN_COLUMNS = ("impl", "algo", "env", "seeds", "steps / seed", "compile s", "run s",
                       "process wall s", "seed-steps/s", "x SB3")  # fmt: skip
 
@@ -209,7 +210,7 @@ def _mjx_train_rows(res: Result) -> list:
     sb3 = {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
     rows = []
     for r in res.rows:
-        peer = sb3.get(_FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
+        peer = sb3.get(FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
         note = r.get("skipped") or ("failed" if r.get("failed") else None)
         rate = r.get("env_steps_per_s") or note
         rows.append([r["impl"], r["algo"], r["env"], r["seeds"], r["steps"],

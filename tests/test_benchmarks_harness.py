@@ -270,3 +270,24 @@ def test_a_step_at_its_limit_is_killed_with_its_children(tmp_path):
     else:
         raise AssertionError("the step's child outlived it")
     assert harness._run_step([sys.executable, "-c", "pass"], 30) == 0
+
+
+def test_mjx_train_headline_divides_by_the_same_family_of_the_same_file():
+    from benchmarks import headline
+    from benchmarks.adapters import Result
+
+    rows = [
+        {"impl": "lyajax", "algo": "lppo", "env": "ant-safe", "seeds": 10, "env_steps_per_s": 3e3},
+        {"impl": "lyajax", "algo": "lsac", "env": "ant-safe", "seeds": 10, "env_steps_per_s": 1e3},
+        {"impl": "lyajax", "algo": "sac", "env": "ant-safe", "seeds": 10, "failed": ["boom"]},
+        {"impl": "sb3", "algo": "ppo", "env": "HalfCheetah-v5", "env_steps_per_s": 1.5e3},
+        {"impl": "sb3", "algo": "sac", "env": "HalfCheetah-v5", "env_steps_per_s": 50.0},
+    ]
+    res = Result("f.json", "mjx-train", "NVIDIA H100", "2026-12-17", "jax 0.11.2", rows, {})
+    text = headline.mjx_train_sentence([res])
+    assert "LPPO on `ant-safe` 3 k seed-steps/s with 10 seeds (2.0x SB3 PPO)" in text
+    assert "LSAC on `ant-safe` 1 k seed-steps/s with 10 seeds (20.0x SB3 SAC)" in text
+    assert "SAC on" not in text.replace("LSAC on", "")  # the failed row is left out
+    assert text.endswith("(NVIDIA H100, 2026-12-17)")
+    no_peer = Result("g.json", "mjx-train", "NVIDIA H100", "2026-12-17", "jax", rows[:2], {})
+    assert headline.mjx_train_sentence([no_peer]) is None
