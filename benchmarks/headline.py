@@ -125,11 +125,9 @@ def onpolicy_sentence(results: Sequence[Result]) -> str | None:
     return text + f" ({_where([res])})"
 
 
-def mjx_train_sentence(results: Sequence[Result]) -> str | None:
-    files = [r for r in _gpu(results, "mjx-train") if any(x["impl"] == "sb3" for x in r.rows)]
-    if not files:
-        return None
-    res = files[-1]
+def _mjx_train_parts(res: Result) -> list[str]:
+    """``ALGO on `env` N seed-steps/s with S seeds (Rx SB3 FAMILY)`` per row of ours that has
+    a Stable-Baselines3 row of its family in the same file."""
     sb3 = {x["algo"]: x.get("env_steps_per_s") for x in res.rows if x["impl"] == "sb3"}
     parts = []
     for r in res.rows:
@@ -141,11 +139,20 @@ def mjx_train_sentence(results: Sequence[Result]) -> str | None:
             f"with {r['seeds']} seeds ({r['env_steps_per_s'] / peer:.1f}x SB3 "
             f"{FAMILY[r['algo']].upper()})"
         )
-    if not parts:
+    return parts
+
+
+def mjx_train_sentence(results: Sequence[Result]) -> str | None:
+    per_file = [
+        f"{', '.join(parts)} ({_where([res])})"
+        for res in _gpu(results, "mjx-train")
+        if (parts := _mjx_train_parts(res))
+    ]
+    if not per_file:
         return None
     return (
-        f"`lyajax train` at its MJX defaults: {', '.join(parts)}, against Stable-Baselines3 on "
-        f"gymnasium's CPU `HalfCheetah-v5` in one process ({_where([res])})"
+        f"`lyajax train` at its MJX defaults, against Stable-Baselines3 on gymnasium's CPU "
+        f"`HalfCheetah-v5` in one process of the same machine: {'; '.join(per_file)}"
     )
 
 

@@ -288,6 +288,9 @@ def test_mjx_train_headline_divides_by_the_same_family_of_the_same_file():
     assert "LPPO on `ant-safe` 3 k seed-steps/s with 10 seeds (2.0x SB3 PPO)" in text
     assert "LSAC on `ant-safe` 1 k seed-steps/s with 10 seeds (20.0x SB3 SAC)" in text
     assert "SAC on" not in text.replace("LSAC on", "")  # the failed row is left out
-    assert text.endswith("(NVIDIA H100, 2026-12-17)")
+    assert text.endswith(
+        "(2.0x SB3 PPO), LSAC on `ant-safe` 1 k seed-steps/s with 10 seeds "
+        "(20.0x SB3 SAC) (NVIDIA H100, 2026-12-17)"
+    )
     no_peer = Result("g.json", "mjx-train", "NVIDIA H100", "2026-12-17", "jax", rows[:2], {})
     assert headline.mjx_train_sentence([no_peer]) is None
