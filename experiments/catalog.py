@@ -48,9 +48,10 @@ LPPO_RECIPE = (
     "num_envs=16",
     "unroll_length=64",
 )
-#: The thesis defaults with only the ratio clip of the recipe (which of the two settings
-#: stops the late collapse of the defaults on Point-Circle).
+#: The thesis defaults with only the ratio clip, or only the multiplier rate, of the recipe
+#: (which of the two settings stops the late collapse of the defaults on Point-Circle).
 LPPO_CLIP_ONLY = ("clip_lyapunov_ratio=True",)
+LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
 
 
 def lcpo_vs_cpo(name: str, env: str, figs: str) -> Experiment:
@@ -126,6 +127,7 @@ CMDP_POINT_CIRCLE = six_cmdp(
     extra={
         "lppo-recipe": ("lppo", "point-circle", LPPO_RECIPE, None),
         "lppo-clip": ("lppo", "point-circle", LPPO_CLIP_ONLY, None),
+        "lppo-rate": ("lppo", "point-circle", LPPO_RATE_ONLY, None),
     },
 )
 CMDP_QUADROTOR = six_cmdp(
