@@ -30,7 +30,10 @@ Choices, thesis (default) vs original code (named option):
   written, also the code): True replaces ``r L(s')`` in the POLICY loss by the pessimistic
   ``max(r L', clip(r, 1 - eps, 1 + eps) L')`` (our construction, neither source), so a
   large lambda cannot push the policy out of PPO's trust region; the multiplier signal
-  ``L_lambda`` stays unclipped.
+  ``L_lambda`` stays unclipped. On Point-Circle over 5e6 env steps (4 seeds, CPU,
+  2026-12-17; experiments/RESULTS.md) the defaults' trust region broke on one seed
+  (approximate KL up to 252), with the clip on no seed (at most 0.30), and with only
+  ``lagrange_lr`` 0.2 on all four (20-66).
 - alpha3: adaptive from ``alpha3_init = 1e-9`` up to the bound ``alpha3_max`` (Table 5-1:
   0.8 for Point-Circle, 0.2 for Ant/HalfCheetah/Quadrotor; the table's footnote says "upper
   bound 0.2", the per-env entries are used). Rule eq. (4-13) (``alpha3_rule="thesis"``):
