@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 from benchmarks.adapters import Result
 from benchmarks.common import format_number as num
-from benchmarks.tables import FAMILY
+from benchmarks.tables import sb3_family, sb3_rates
 
 
 def _span(values: Sequence[float], digits: int = 2) -> str:
@@ -128,16 +128,16 @@ def onpolicy_sentence(results: Sequence[Result]) -> str | None:
 def _mjx_train_parts(res: Result) -> list[str]:
     """``ALGO on `env` N seed-steps/s with S seeds (Rx SB3 FAMILY)`` per row of ours that has
     a Stable-Baselines3 row of its family in the same file."""
-    sb3 = {x["algo"]: x.get("env_steps_per_s") for x in res.rows if x["impl"] == "sb3"}
+    sb3 = sb3_rates(res)
     parts = []
     for r in res.rows:
-        peer = sb3.get(FAMILY.get(r["algo"], ""))
+        family = sb3_family(r["algo"])
+        peer = sb3.get(family)
         if r["impl"] == "sb3" or not r.get("env_steps_per_s") or not peer:
             continue
         parts.append(
             f"{r['algo'].upper()} on `{r['env']}` {num(r['env_steps_per_s'])} seed-steps/s "
-            f"with {r['seeds']} seeds ({r['env_steps_per_s'] / peer:.1f}x SB3 "
-            f"{FAMILY[r['algo']].upper()})"
+            f"with {r['seeds']} seeds ({r['env_steps_per_s'] / peer:.1f}x SB3 {family.upper()})"
         )
     return parts
 

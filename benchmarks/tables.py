@@ -201,16 +201,28 @@ def stability_table(results: Sequence[Result]) -> str:
 
 
 #: The Stable-Baselines3 algorithm each of ours is compared with.
-FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
+_FAMILY = {"sac": "sac", "lsac": "sac", "ppo": "ppo", "lppo": "ppo"}
+
+
+def sb3_family(algo: str) -> str:
+    """The Stable-Baselines3 algorithm that ``algo`` is divided by."""
+    return _FAMILY.get(algo, algo)
+
+
+def sb3_rates(res: Result) -> dict[str, Any]:
+    """Env steps/s of the file's Stable-Baselines3 rows, by algorithm."""
+    return {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
+
+
 _MJX_TRAIN_COLUMNS = ("impl", "algo", "env", "seeds", "steps / seed", "compile s", "run s",
                       "process wall s", "seed-steps/s", "x SB3")  # fmt: skip
 
 
 def _mjx_train_rows(res: Result) -> list:
-    sb3 = {r["algo"]: r.get("env_steps_per_s") for r in res.rows if r["impl"] == "sb3"}
+    sb3 = sb3_rates(res)
     rows = []
     for r in res.rows:
-        peer = sb3.get(FAMILY.get(r["algo"], r["algo"])) if r["impl"] != "sb3" else None
+        peer = sb3.get(sb3_family(r["algo"])) if r["impl"] != "sb3" else None
         note = r.get("skipped") or ("failed" if r.get("failed") else None)
         rate = r.get("env_steps_per_s") or note
         rows.append([r["impl"], r["algo"], r["env"], r["seeds"], r["steps"],

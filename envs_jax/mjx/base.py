@@ -30,7 +30,8 @@ Solver variants:
 
   Two iterations remove both the blow-ups and the wrong-but-finite physics (at 1 iteration
   the cheetah's root reaches tens of m/s, and safety costs up to 5.6e3 pass the guard) at
-  0.60x the 1-iteration rate; 4 iterations buy nothing measurable for another 0.69x.
+  0.60x the 1-iteration rate; 4 iterations run at 0.69x the 2-iteration rate and buy
+  nothing measurable.
   ``ant-safe-fast`` is clean at both 1 and 2 iterations (0 in 4.9 M and 6.1 M steps; 242 k and
   150 k env steps/s). One variant serves both tasks, and it takes the safer setting. CPU MuJoCo
   agrees (December 2026): 3 blow-ups in 1e5 steps at 1 iteration, none in 1e6 at 2. The XML

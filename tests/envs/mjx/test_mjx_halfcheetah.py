@@ -204,9 +204,11 @@ def test_fast_solver_drift(safe, resync_parity):
         f"median {np.median(dq):.2e}; qvel max {dv.max():.2e} median {np.median(dv):.2e}"
     )
     # measured on CPU (jax 0.10.2): steps without contact changes agree to float32 noise
-    # (median |dqpos| ~1e-7); steps with contact changes drift up to ~0.13 in qpos on one
-    # 2-core machine and 0.70 on another (same versions, other CPU, 2026-12-16): the one
-    # Newton iteration amplifies last-bit differences at contact changes.
+    # (median |dqpos| ~1e-7); steps with contact changes drift further. At 1 Newton
+    # iteration (the variant until 2026-12-17): up to ~0.13 in qpos on one 2-core machine and
+    # 0.70 on another (same versions, other CPU, 2026-12-16); at 2 iterations: 0.24 (max
+    # |dqvel| 6.0, median 6.6e-6) on the first machine, 2026-12-17. The few solver
+    # iterations amplify last-bit differences at contact changes.
     assert np.median(dq) < 1e-4
     assert dq.max() < 1.5
 
