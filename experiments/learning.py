@@ -11,7 +11,8 @@ default loop config).
 
 The report also writes ``<name>.md``, a ready-to-read table (:mod:`experiments.tables`).
 Budgets are the thesis ones unless ``--steps N --budget-reason TEXT`` overrides every
-selected run's; each run's entry has a ``budget`` object (``steps``, ``thesis_steps``,
+selected run's, and ``--fast-solver`` trains the MJX runs on their ``-fast`` solver (results
+``<name>_fast.*``); each run's entry has a ``budget`` object (``steps``, ``thesis_steps``,
 ``reason``; :mod:`experiments.budgets`), the reason kept next to the run for later reports.
 
 ``--quick`` shrinks every run to a few thousand env steps with small networks (a CPU
@@ -189,6 +190,7 @@ def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:
     start = time.monotonic()
     for label in args.labels:
         algo, env, sets, steps, sweep = unpack(exp.runs[label])
+        env = learning_args.fast_variant(env) if args.fast_solver else env
         reason = None
         if args.quick:
             sets, steps = (*sets, *quick_sets(algo, env)), 3000 if algo not in ON_POLICY else 1024
@@ -227,6 +229,7 @@ def main(exp: Experiment, argv=None) -> int:
     """Command line of an experiment module (see the module docstring)."""
     args = learning_args.parse(exp, argv)
     stem = f"{exp.name}_quick" if args.quick else exp.name
+    stem += "_fast" if args.fast_solver else ""
     root = args.root or Path("runs") / stem
     walls = train_all(exp, args, root) if "train" in args.stage else {}
     if "report" in args.stage:

@@ -2,7 +2,9 @@
 
 Beyond the labels, seeds, folders and stages: ``--steps N`` replaces every selected run's
 thesis budget and needs ``--budget-reason TEXT``, which the results record
-(:mod:`experiments.budgets`).
+(:mod:`experiments.budgets`). ``--fast-solver`` trains every selected run on its MJX task's
+``-fast`` solver variant (``halfcheetah-safe`` -> ``halfcheetah-safe-fast``; results
+``<name>_fast.*``), refused for a run whose env has no such variant.
 """
 
 from __future__ import annotations
@@ -41,7 +43,21 @@ def parser(exp: Experiment) -> argparse.ArgumentParser:
         metavar="TEXT",
         help="why --steps leaves the thesis budget (written to the results JSON and table)",
     )
+    p.add_argument(
+        "--fast-solver",
+        action="store_true",
+        help="train every selected MJX run on its -fast solver variant (ENV-fast); "
+        "results <name>_fast.*",
+    )
     return p
+
+
+def fast_variant(env: str) -> str | None:
+    """The ``-fast`` solver variant of an MJX task (``None`` when it has none)."""
+    from envs_jax.mjx import NAMES
+
+    name = env if env.endswith("-fast") else f"{env}-fast"
+    return name if name in NAMES else None
 
 
 def parse(exp: Experiment, argv=None) -> argparse.Namespace:
@@ -56,6 +72,11 @@ def parse(exp: Experiment, argv=None) -> argparse.Namespace:
         p.error("--steps needs --budget-reason TEXT (why the thesis budget is not used)")
     if args.steps is not None and args.steps < 1:
         p.error(f"--steps must be >= 1, got {args.steps}")
+    if args.fast_solver:
+        envs = {x: exp.runs[x][1] for x in args.labels}
+        lacking = sorted({e for e in envs.values() if fast_variant(e) is None})
+        if lacking:
+            p.error(f"--fast-solver: no -fast variant of {', '.join(lacking)}")
     if args.budget_reason and args.steps is None:
         p.error("--budget-reason goes with --steps")
     return args

@@ -19,11 +19,11 @@ RETURN = np.array([[float(k) for k in range(9)] + [10.0], [2.0 * k for k in rang
 COST = np.array([[0.0] * 8 + [6.0, 1.0], [0.0] * 8 + [4.0, 3.0]])  # seed means 5 then 2
 
 
-def write_run(run_dir, algo, steps, finished=True, evals=10):
+def write_run(run_dir, algo, steps, finished=True, evals=10, env="point-circle"):
     """config.json, metrics.csv (RETURN, COST over seeds 0 and 1) and, if finished,
     params.npz: what ``lyajax train`` leaves behind."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    config = {"algo": algo, "env": "point-circle", "sets": [], "steps": steps}
+    config = {"algo": algo, "env": env, "sets": [], "steps": steps}
     runs.write_json(run_dir / runs.CONFIG, config | {"seeds": [0, 1], "versions": VERSIONS})
     log = runs.MetricsLog(run_dir / runs.METRICS, [0, 1])
     cols = {"eval/return": RETURN[:, :evals], "eval/safety_cost": COST[:, :evals]}
@@ -109,6 +109,32 @@ def test_time_limit_stop_is_the_reason_when_none_is_given(tmp_path, monkeypatch)
     assert reason == "stopped by --time-limit at 600 of 1000000 env steps"
     md = (tmp_path / f"{EXP.name}.md").read_text()
     assert table_row(md, "ppo")[8] != tables.NONE  # trained (fake) by this invocation
+
+
+def test_fast_solver_trains_the_fast_variant_into_its_own_files(tmp_path, monkeypatch):
+    from experiments.catalog import CMDP_HALFCHEETAH
+
+    seen = []
+
+    def train(out, algo, env, sets, steps, seeds, extra=(), sweep=()):
+        seen.append(env)
+        write_run(out, algo, steps, env=env)
+        return 1.5
+
+    monkeypatch.setattr(harness, "train", train)
+    argv = ["--fast-solver", "--runs", "ppo,lsac", "--steps", "2000", "--budget-reason", "GPU"]
+    argv += ["--root", str(tmp_path / "r"), "--results", str(tmp_path)]
+    assert learning.main(CMDP_HALFCHEETAH, argv) == 0
+    assert seen == ["halfcheetah-safe-fast", "halfcheetah-safe-fast"]
+    data = json.loads((tmp_path / "cmdp_halfcheetah_fast.json").read_text())
+    assert {r["env"] for r in data["runs"].values()} == {"halfcheetah-safe-fast"}
+    assert not (tmp_path / "cmdp_halfcheetah.json").exists()
+
+
+def test_fast_solver_is_refused_for_an_env_without_a_fast_variant(capsys):
+    with pytest.raises(SystemExit):
+        learning.main(EXP, ["--fast-solver", "--runs", "ppo"])
+    assert "--fast-solver: no -fast variant of point-circle" in capsys.readouterr().err
 
 
 def test_steps_without_reason_is_refused(capsys):
