@@ -16,7 +16,8 @@ from experiments.learning import cmdp_runs, mdp_runs
 LAC_METRICS = ("eval/cost", "eval/length")  # the MDP figures plot the cost, not a return
 SIX_CMDP_CLAIM = (  # the MJX CMDP figures (Ant-Safe, HalfCheetah-Safe) make one claim
     "LSAC and LPPO converge to (almost) zero safety cost at a reasonable return, while "
-    "SAC and PPO stay unsafe and SSAC/SPPO overshoot or swing (thesis Figs. {figs}, 5-19)."
+    "SAC and PPO stay unsafe and SSAC/SPPO overshoot or swing (thesis Figs. {figs}; the "
+    "overshoot is the thesis's reading of Fig. 5-19)."
 )
 CPO_CLAIM = (
     "LCPO keeps the safety cost low throughout training, while CPO's safety cost "
