@@ -4,7 +4,8 @@ An :class:`Experiment` names its runs (``label -> (algo, env, --set items, steps
 the metrics of its figure; :func:`main` trains every run (resumable, through
 ``lyajax train``), then writes ``experiments/results/<name>.json`` (per run: the config,
 every seed's final value and the per-evaluation mean and sd of each metric, the largest
-seed-mean safety cost over the last fifth of training, wall time, device and versions)
+seed-mean safety cost over the last fifth of training, the diverged physics steps on MJX
+tasks, wall time, device and versions)
 and ``<name>.png`` (mean ± 1 sd over seeds against env steps, one panel per metric, as
 the thesis's figures). ``steps=None`` means the run's thesis budget (the agent module's
 default loop config).
@@ -104,6 +105,19 @@ def curves(run_dir: Path, metrics: tuple, sweep: int | None = None) -> dict:
     return out
 
 
+def diverged_steps(run_dir: Path, sweep: int | None = None) -> dict | None:
+    """Diverged physics steps summed over every chunk and seed (of grid point ``sweep``):
+    ``{"train": ..., "eval": ...}`` from ``train/diverged`` and ``eval/diverged``;
+    ``None`` for envs that do not report divergence (the classic ones)."""
+    table = runs.read_metrics(run_dir / runs.METRICS)
+    if sweep is not None:
+        table = {k: v[table["sweep"] == sweep] for k, v in table.items()}
+    cols = {part: f"{part}/diverged" for part in ("train", "eval")}
+    if not any(c in table for c in cols.values()):
+        return None
+    return {p: float(np.nansum(table[c])) if c in table else None for p, c in cols.items()}
+
+
 def with_budget(entry: dict, run_dir: Path, config: dict, declared: int | None) -> dict:
     """``entry`` (with its ``curves``) plus its ``budget`` object."""
     reached = (entry["curves"]["env_steps"] or [None])[-1]
@@ -143,7 +157,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "training_s": training_seconds(run_dir),
         }
         if "sweep" not in config:
-            entry |= {"curves": curves(run_dir, exp.metrics)}
+            entry |= {"curves": curves(run_dir, exp.metrics), "diverged": diverged_steps(run_dir)}
             data[label] = with_budget(entry, run_dir, config, declared)
             continue
         for p, point in enumerate(config["sweep"]["labels"]):
@@ -151,6 +165,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
                 "sweep_point": point,
                 "program_wall_s": walls.get(label),
                 "curves": curves(run_dir, exp.metrics, sweep=p),
+                "diverged": diverged_steps(run_dir, sweep=p),
             }
             data[f"{label} {point}"] = with_budget(point_entry, run_dir, config, declared)
     return {"experiment": exp.name, "claim": exp.claim, "runs": data}

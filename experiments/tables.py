@@ -4,7 +4,8 @@ A header line (date in UTC, the devices and jax/numpy versions that the runs' co
 record), then one row per run (or per grid point of a swept run): label, algo, env,
 seeds, env steps reached / budget, each metric's final mean ± sd over seeds, the largest
 seed-mean of each cost metric over the last fifth of training, and wall seconds; then the
-reason of every budget other than the thesis one. Built from the dictionary that
+diverged physics steps of the runs on MJX tasks, and the reason of every budget other
+than the thesis one. Built from the dictionary that
 :func:`experiments.learning.summarise` returns; numbers have 3 significant digits.
 """
 
@@ -104,6 +105,10 @@ def notes(data: dict) -> list[str]:
         out.append("train s of a grid point: the whole swept program.")
     if any(train_seconds(run) is None for run in data["runs"].values()):
         out.append(f"train s {NONE}: no timing recorded (trained before timing.json existed).")
+    counted = {k: r["diverged"] for k, r in data["runs"].items() if r.get("diverged")}
+    if counted:
+        cells = [f"{k} {sig3(d['train'])} / {sig3(d['eval'])}" for k, d in counted.items()]
+        out.append("diverged physics steps (train / eval, all seeds): " + "; ".join(cells))
     for label, run in data["runs"].items():
         if run["budget"]["reason"] is not None:
             out.append(f"budget of {label}: {run['budget']['reason']}")

@@ -19,7 +19,7 @@ RETURN = np.array([[float(k) for k in range(9)] + [10.0], [2.0 * k for k in rang
 COST = np.array([[0.0] * 8 + [6.0, 1.0], [0.0] * 8 + [4.0, 3.0]])  # seed means 5 then 2
 
 
-def write_run(run_dir, algo, steps, finished=True, evals=10, env="point-circle"):
+def write_run(run_dir, algo, steps, finished=True, evals=10, env="point-circle", diverged=None):
     """config.json, metrics.csv (RETURN, COST over seeds 0 and 1) and, if finished,
     params.npz: what ``lyajax train`` leaves behind."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -27,6 +27,8 @@ def write_run(run_dir, algo, steps, finished=True, evals=10, env="point-circle")
     runs.write_json(run_dir / runs.CONFIG, config | {"seeds": [0, 1], "versions": VERSIONS})
     log = runs.MetricsLog(run_dir / runs.METRICS, [0, 1])
     cols = {"eval/return": RETURN[:, :evals], "eval/safety_cost": COST[:, :evals]}
+    if diverged is not None:  # an MJX task's per-chunk counts of diverged physics steps
+        cols |= {"train/diverged": diverged[:, :evals], "eval/diverged": 0.0 * diverged[:, :evals]}
     log.append(cols, STEPS[:evals])
     log.flush()
     if finished:
@@ -129,6 +131,17 @@ def test_fast_solver_trains_the_fast_variant_into_its_own_files(tmp_path, monkey
     data = json.loads((tmp_path / "cmdp_halfcheetah_fast.json").read_text())
     assert {r["env"] for r in data["runs"].values()} == {"halfcheetah-safe-fast"}
     assert not (tmp_path / "cmdp_halfcheetah.json").exists()
+
+
+def test_diverged_steps_are_summed_over_chunks_and_seeds(tmp_path):
+    counts = np.zeros((2, 10))
+    counts[0, 3], counts[1, 9] = 2.0, 5.0
+    write_run(tmp_path / "r" / "ppo", "ppo", 2000, diverged=counts)
+    write_run(tmp_path / "r" / "sppo", "sppo", 2000)  # a classic env: nothing counted
+    data, md = report(tmp_path)
+    assert data["runs"]["ppo"]["diverged"] == {"train": 7.0, "eval": 0.0}
+    assert data["runs"]["sppo"]["diverged"] is None
+    assert "- diverged physics steps (train / eval, all seeds): ppo 7 / 0\n" in md
 
 
 def test_fast_solver_is_refused_for_an_env_without_a_fast_variant(capsys):
