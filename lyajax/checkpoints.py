@@ -11,6 +11,7 @@ atomically (:func:`lyajax.runs.atomic_write`).
 from __future__ import annotations
 
 import json
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,16 @@ def _leaf_sig(x: Any) -> str:
     return f"{x.dtype}{list(x.shape)}"
 
 
+def _treedef_sig(treedef: Any) -> str:
+    """The tree structure as text without the memory addresses that some static node data
+    prints (MJX's contact fields: ``<... object at 0x7f...>``), which differ per process, so
+    that a checkpoint written by one process matches the same program in another."""
+    return _ADDRESS.sub("", str(treedef))
+
+
+_ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
+
+
 def save_checkpoint(path: str | Path, carry: Any, meta: dict) -> None:
     """Atomically save a pytree carry (PRNG keys as raw key data) plus JSON ``meta``.
 
@@ -47,7 +58,7 @@ def save_checkpoint(path: str | Path, carry: Any, meta: dict) -> None:
     for k, x in enumerate(leaves):
         arrays[f"leaf_{k}"] = np.asarray(jax.random.key_data(x) if _is_key(x) else x)
     full_meta = dict(meta)
-    full_meta["treedef"] = str(treedef)
+    full_meta["treedef"] = _treedef_sig(treedef)
     full_meta["leaves"] = [_leaf_sig(x) for x in leaves]
     full_meta["key_impls"] = {
         k: str(jax.random.key_impl(x)) for k, x in enumerate(leaves) if _is_key(x)
@@ -104,7 +115,8 @@ def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict]:
         raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({e})") from None
     leaves, treedef = jax.tree.flatten(template)
     expected = [_leaf_sig(x) for x in leaves]
-    if meta.get("treedef") != str(treedef) or meta.get("leaves") != expected:
+    stored = _ADDRESS.sub("", str(meta.get("treedef")))  # older files kept the addresses
+    if stored != _treedef_sig(treedef) or meta.get("leaves") != expected:
         raise CheckpointError(
             f"checkpoint {path} does not match this run's trainer state "
             "(different algorithm, config, seeds or lyajax version)"

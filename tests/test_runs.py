@@ -102,6 +102,35 @@ def test_checkpoint_roundtrip(tmp_path):
     assert not list(tmp_path.glob(".*tmp*"))  # no temp files left behind
 
 
+class _Static:
+    """Static node data whose repr carries its memory address (as MJX's contact fields do)."""
+
+    def __eq__(self, other):
+        return isinstance(other, _Static)
+
+    def __hash__(self):
+        return 0
+
+
+def test_checkpoint_matches_static_data_at_another_address(tmp_path):
+    """A checkpoint written by one process loads in another, where the same static node
+    data lives at another address (an MJX Ant run resumed in a new process)."""
+    jax.tree_util.register_pytree_node(
+        _Node, lambda n: ((n.x,), n.static), lambda static, xs: _Node(xs[0], static)
+    )
+    path = tmp_path / runs.CHECKPOINT
+    saved, template = _Node(jnp.ones(3), _Static()), _Node(jnp.zeros(3), _Static())
+    assert str(jax.tree.structure(saved)) != str(jax.tree.structure(template))  # addresses
+    checkpoints.save_checkpoint(path, {"sim": saved}, {"evals_done": 1})
+    back, _ = checkpoints.load_checkpoint(path, jax.eval_shape(lambda: {"sim": template}))
+    np.testing.assert_array_equal(back["sim"].x, np.ones(3))
+
+
+class _Node:
+    def __init__(self, x, static):
+        self.x, self.static = x, static
+
+
 def test_checkpoint_errors(tmp_path):
     carry = _carry()
     template = jax.eval_shape(lambda: carry)
