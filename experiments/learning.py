@@ -80,12 +80,18 @@ def unpack(run: tuple) -> tuple:
     return algo, env, sets, steps, tuple(rest[0]) if rest else ()
 
 
+def metrics_table(run_dir: Path, sweep: int | None = None) -> dict:
+    """The columns of a run's ``metrics.csv`` (the rows of grid point ``sweep`` only)."""
+    table = runs.read_metrics(run_dir / runs.METRICS)
+    if sweep is None:
+        return table
+    return {k: v[table["sweep"] == sweep] for k, v in table.items()}
+
+
 def curves(run_dir: Path, metrics: tuple, sweep: int | None = None) -> dict:
     """Per metric: env steps, per-eval mean and sd over seeds, each seed's final value
     (of grid point ``sweep`` of a swept run)."""
-    table = runs.read_metrics(run_dir / runs.METRICS)
-    if sweep is not None:
-        table = {k: v[table["sweep"] == sweep] for k, v in table.items()}
+    table = metrics_table(run_dir, sweep)
     steps = np.unique(table["env_steps"])
     out = {"env_steps": [int(s) for s in steps]}
     for m in metrics:
@@ -109,9 +115,7 @@ def diverged_steps(run_dir: Path, sweep: int | None = None) -> dict | None:
     """Diverged physics steps summed over every chunk and seed (of grid point ``sweep``):
     ``{"train": ..., "eval": ...}`` from ``train/diverged`` and ``eval/diverged``;
     ``None`` for envs that do not report divergence (the classic ones)."""
-    table = runs.read_metrics(run_dir / runs.METRICS)
-    if sweep is not None:
-        table = {k: v[table["sweep"] == sweep] for k, v in table.items()}
+    table = metrics_table(run_dir, sweep)
     cols = {part: f"{part}/diverged" for part in ("train", "eval")}
     if not any(c in table for c in cols.values()):
         return None
