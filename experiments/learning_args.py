@@ -73,8 +73,8 @@ def parse(exp: Experiment, argv=None) -> argparse.Namespace:
     if args.steps is not None and args.steps < 1:
         p.error(f"--steps must be >= 1, got {args.steps}")
     if args.fast_solver:
-        envs = {x: exp.runs[x][1] for x in args.labels}
-        lacking = sorted({e for e in envs.values() if fast_variant(e) is None})
+        envs = {exp.runs[x][1] for x in args.labels}
+        lacking = sorted(e for e in envs if fast_variant(e) is None)
         if lacking:
             p.error(f"--fast-solver: no -fast variant of {', '.join(lacking)}")
     if args.budget_reason and args.steps is None:
