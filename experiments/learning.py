@@ -155,6 +155,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "sets": config["sets"],
             "steps": config["steps"],
             "seeds": config["seeds"],
+            "num_envs": config.get("config", {}).get("train", {}).get("num_envs"),
             "finished": (run_dir / runs.PARAMS).is_file(),
             "versions": config.get("versions", {}),
             "wall_s": walls.get(label),

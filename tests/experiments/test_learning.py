@@ -62,6 +62,7 @@ def test_quick_run_writes_curves_and_plot(tmp_path):
     data = json.loads((tmp_path / "cmdp_point_circle_quick.json").read_text())
     run = data["runs"]["ppo"]
     assert run["finished"] and run["seeds"] == [0, 1] and data["claim"] == exp.claim
+    assert run["num_envs"] == 1  # the classic on-policy loop: one env per seed
     c = run["curves"]
     assert c["env_steps"] == [512, 1024]
     for m in exp.metrics:
