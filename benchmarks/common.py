@@ -54,6 +54,7 @@ def environment_record() -> dict[str, Any]:
         "JAX_DEFAULT_MATMUL_PRECISION": os.environ.get("JAX_DEFAULT_MATMUL_PRECISION"),
         "jax_default_matmul_precision": str(jax.config.jax_default_matmul_precision),
         "x64": bool(jax.config.jax_enable_x64),
+        "XLA_FLAGS": os.environ.get("XLA_FLAGS"),
         "utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
 

@@ -294,3 +294,13 @@ def test_mjx_train_headline_divides_by_the_same_family_of_the_same_file():
     )
     no_peer = Result("g.json", "mjx-train", "NVIDIA H100", "2026-12-17", "jax", rows[:2], {})
     assert headline.mjx_train_sentence([no_peer]) is None
+
+
+def test_environment_record_names_the_xla_flags(monkeypatch):
+    # a compile or speed number depends on them (e.g. GPU autotuning), so the file says which
+    from benchmarks import common
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_gpu_autotune_level=0")
+    assert common.environment_record()["XLA_FLAGS"] == "--xla_gpu_autotune_level=0"
+    monkeypatch.delenv("XLA_FLAGS")
+    assert common.environment_record()["XLA_FLAGS"] is None
