@@ -12,7 +12,7 @@ from experiments.budgets import QUICK_REASON
 from lyajax import algos, cli
 from lyajax.overrides import parse_sets, replace_fields
 
-MODULES = (  # the MJX modules (last five) build in a heavy test; their items are parsed in CI
+CLASSIC = (
     "mdp_cartpole",
     "mdp_quadrotor",
     "mdp_car",
@@ -22,19 +22,16 @@ MODULES = (  # the MJX modules (last five) build in a heavy test; their items ar
     "ablation_constraint",
     "ablation_alpha3",
     "ablation_lyapunov",
-    "mdp_fetch",
-    "cmdp_ant",
-    "cmdp_halfcheetah",
-    "cpo_ant",
-    "cpo_halfcheetah",
 )
+MJX = ("mdp_fetch", "cmdp_ant", "cmdp_halfcheetah", "cpo_ant", "cpo_halfcheetah", "parallel_envs")
+MODULES = CLASSIC + MJX  # the MJX modules build in a heavy test; their items are parsed in CI
 
 
 @pytest.mark.parametrize(
     "name",
     [
         m
-        if not m.startswith(("cmdp_ant", "cmdp_half", "cpo_", "mdp_fetch"))
+        if m not in MJX
         else pytest.param(m, marks=pytest.mark.heavy)  # MJX trainers: ~1.5 min per module on CI
         for m in MODULES
     ],
@@ -84,7 +81,7 @@ def test_unknown_run_label_is_refused(capsys):
     assert "unknown runs ['lac-valu']" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", MODULES[-5:])
+@pytest.mark.parametrize("name", MJX)
 def test_mjx_modules_items_parse(name):
     """Every --set / --sweep item of the MJX modules names a real field with a valid value
     (the config sections only: no MuJoCo model is loaded)."""
