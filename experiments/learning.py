@@ -74,6 +74,14 @@ def quick_sets(algo: str, env: str = "") -> tuple:
     return (*sets, "num_envs=2") if env in NAMES else sets
 
 
+def with_quick(algo: str, env: str, sets: tuple) -> tuple:
+    """A run's ``--set`` items followed by the quick ones, which override them, except that
+    a single-env run (``num_envs=1``) stays single-env."""
+    single = "num_envs=1" in sets
+    quick = quick_sets(algo, env)
+    return (*sets, *(q for q in quick if not (single and q.startswith("num_envs="))))
+
+
 def unpack(run: tuple) -> tuple:
     """``(algo, env, sets, steps, sweep items)`` of a run declaration (sweep: ``()``)."""
     algo, env, sets, steps, *rest = run
@@ -214,7 +222,7 @@ def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:
         env = learning_args.fast_variant(env) if args.fast_solver else env
         reason = None
         if args.quick:
-            sets, steps = (*sets, *quick_sets(algo, env)), 3000 if algo not in ON_POLICY else 1024
+            sets, steps = with_quick(algo, env, sets), 3000 if algo not in ON_POLICY else 1024
             reason = budgets.QUICK_REASON
         if args.steps is not None:
             steps, reason = args.steps, args.budget_reason

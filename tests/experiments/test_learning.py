@@ -44,11 +44,11 @@ def test_every_run_builds_at_full_and_quick_size(name):
         if sweep:  # validates every --set and --sweep item, at every grid point
             (full,) = cli.build_sweep(algo, env, list(sets), steps, sweep)
             (quick,) = cli.build_sweep(
-                algo, env, [*sets, *learning.quick_sets(algo, env)], 1024, sweep
+                algo, env, list(learning.with_quick(algo, env, sets)), 1024, sweep
             )
         else:
             full = cli.build(algo, env, list(sets), steps)  # validates every --set item
-            quick = cli.build(algo, env, [*sets, *learning.quick_sets(algo, env)], 1024)
+            quick = cli.build(algo, env, list(learning.with_quick(algo, env, sets)), 1024)
         assert full.trainer.num_evals >= quick.trainer.num_evals >= 1
 
 
@@ -74,6 +74,16 @@ def test_quick_run_writes_curves_and_plot(tmp_path):
     assert f"| ppo | ppo | point-circle | 2 | 1024 / 1024 (thesis {thesis}) |" in md
 
 
+def test_quick_keeps_a_runs_own_env_count():
+    from experiments.parallel_envs import SINGLE_ENV
+
+    single = learning.with_quick("ppo", "halfcheetah-safe", SINGLE_ENV)
+    default = learning.with_quick("ppo", "halfcheetah-safe", ())
+    assert [s for s in single if s.startswith("num_envs=")] == ["num_envs=1"]
+    assert default[-1] == "num_envs=2"  # the quick MJX loop: two envs per seed
+    assert single[-1] != "num_envs=2" and "unroll_length=256" in single  # quick still shrinks
+
+
 def test_unknown_run_label_is_refused(capsys):
     exp = importlib.import_module("experiments.mdp_cartpole").EXPERIMENT
     with pytest.raises(SystemExit):
@@ -90,7 +100,7 @@ def test_mjx_modules_items_parse(name):
         algo, env, sets, steps, sweep = learning.unpack(run)
         mod = algos.module(algo)
         configs = cli.default_configs(algo, mod, env)
-        items = [*sets, *learning.quick_sets(algo, env)]
+        items = list(learning.with_quick(algo, env, sets))
         items += [
             f"{f.partition('=')[0]}={v}" for f in sweep for v in f.partition("=")[2].split(",")
         ][:1]
