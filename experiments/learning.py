@@ -184,8 +184,9 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
     return {"experiment": exp.name, "claim": exp.claim, "runs": data}
 
 
-def plot(exp: Experiment, data: dict, path: Path) -> None:
-    """Mean ± 1 sd over seeds per run, one panel per metric."""
+def plot(exp: Experiment, data: dict, path: Path) -> dict:
+    """Mean ± 1 sd over seeds per run, one panel per metric; the labels of the lines drawn
+    in each panel (a run without the metric has none there)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -209,7 +210,12 @@ def plot(exp: Experiment, data: dict, path: Path) -> None:
     fig.suptitle(f"{exp.name} ({', '.join(envs)})" if envs else exp.name)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    drawn = {
+        m: [ln.get_label() for ln in ax.get_lines()]
+        for ax, m in zip(np.atleast_1d(axes), exp.metrics)
+    }
     plt.close(fig)
+    return drawn
 
 
 def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:

@@ -72,6 +72,12 @@ def test_quick_run_writes_curves_and_plot(tmp_path):
     assert run["budget"] == {"steps": 1024, "thesis_steps": thesis, "reason": QUICK_REASON}
     md = (tmp_path / "cmdp_point_circle_quick.md").read_text()
     assert f"| ppo | ppo | point-circle | 2 | 1024 / 1024 (thesis {thesis}) |" in md
+    # the plot has a line per run in every panel whose metric the run logged
+    other = json.loads(json.dumps(run))
+    del other["curves"][exp.metrics[-1]]
+    data["runs"]["lppo"] = other
+    drawn = learning.plot(exp, data, tmp_path / "two.png")
+    assert drawn[exp.metrics[0]] == ["ppo", "lppo"] and drawn[exp.metrics[-1]] == ["ppo"]
 
 
 def test_quick_keeps_a_runs_own_env_count():
