@@ -52,6 +52,11 @@ LPPO_RECIPE = (
 #: The thesis defaults with only the ratio clip, or only the multiplier rate, of the recipe
 #: (which of the two settings stops the late collapse of the defaults on Point-Circle).
 LPPO_CLIP_ONLY = ("clip_lyapunov_ratio=True",)
+#: LPPO with the original code's multiplier: log lambda learned by the joint Adam, which
+#: moves log lambda by up to about the learning rate per minibatch step while the
+#: decrease-condition term keeps its sign, however small it is (the thesis's projected
+#: ascent moves lambda in proportion to the term).
+LPPO_CODE_MULTIPLIER = ("lagrange_update=log_adam",)
 LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
 
 
@@ -138,7 +143,10 @@ CMDP_QUADROTOR = six_cmdp(
 )
 CMDP_ANT = six_cmdp("cmdp_ant", "ant-safe", SIX_CMDP_CLAIM.format(figs="5-16/5-17"))
 CMDP_HALFCHEETAH = six_cmdp(
-    "cmdp_halfcheetah", "halfcheetah-safe", SIX_CMDP_CLAIM.format(figs="5-18/5-19")
+    "cmdp_halfcheetah",
+    "halfcheetah-safe",
+    SIX_CMDP_CLAIM.format(figs="5-18/5-19"),
+    extra={"lppo-log-adam": ("lppo", "halfcheetah-safe", LPPO_CODE_MULTIPLIER, None)},
 )
 
 # Thesis Figs. 5-24/5-25 (Ant-Safe, MJX) and 5-26/5-27 (HalfCheetah-Safe, MJX).
