@@ -8,12 +8,21 @@ from collections.abc import Sequence
 def size_suffix(
     seeds: Sequence[int], steps: int, default_seeds: Sequence[int], default_steps: int
 ) -> str:
-    """``""`` at the default seeds and steps, else ``"_{number of seeds}x{steps}"``.
+    """``""`` at the default seeds and steps, else ``"_{number of seeds}x{steps}"``, with
+    ``"_seeds{first}-{last}"`` added when the seeds are not ``0 .. n-1``.
 
-    A smaller (or larger) run then never overwrites the result of the default one:
-    ``crm_cost_quick.json`` is the quick default, ``crm_cost_quick_5x100000.json`` five
-    seeds of 100 000 steps of the same recipe.
+    A smaller (or larger) run then never overwrites the result of the default one, and two
+    runs on different seeds never overwrite each other: ``crm_cost_quick.json`` is the
+    quick default, ``crm_cost_quick_5x100000.json`` seeds 0-4 of 100 000 steps of the same
+    recipe, ``reduction_lam0.1_0.1_2x100000_seeds3-4.json`` seeds 3 and 4.
     """
-    if list(seeds) == list(default_seeds) and steps == default_steps:
+    seeds = list(seeds)
+    if seeds == list(default_seeds) and steps == default_steps:
         return ""
-    return f"_{len(seeds)}x{steps}"
+    size = f"_{len(seeds)}x{steps}"
+    if seeds == list(range(len(seeds))):
+        return size
+    contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    label = f"{seeds[0]}-{seeds[-1]}" if contiguous else "_".join(map(str, seeds))
+    label = str(seeds[0]) if len(seeds) == 1 else label
+    return f"{size}_seeds{label}"

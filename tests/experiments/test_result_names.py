@@ -10,4 +10,6 @@ def test_result_names_keep_the_default_results():
     assert size_suffix([0, 1], 20_000, [0, 1], 20_000) == ""
     assert size_suffix(range(5), 100_000, [0, 1], 20_000) == "_5x100000"
     assert size_suffix([0, 1], 4000, [0, 1], 20_000) == "_2x4000"
-    assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000"  # other seeds
+    assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000_seeds5-6"  # other seeds
+    assert size_suffix([3, 7], 20_000, [0, 1], 20_000) == "_2x20000_seeds3_7"
+    assert size_suffix([4], 20_000, [0, 1], 20_000) == "_1x20000_seeds4"
