@@ -24,7 +24,8 @@ length. Also written: the per-evaluation training curves of both runs (``eval/re
 and per seed the CRM's agreement with the labels on its own data and where along x (the
 other states 0) the learned cost turns on. Written: ``experiments/results/crm_cost.json``
 (``--quick``: ``crm_cost_quick.json``; off the default seeds or steps the name ends in
-``_{seeds}x{steps}``, e.g. ``crm_cost_quick_5x100000.json``) with device, versions and wall
+``_{seeds}x{steps}``, e.g. ``crm_cost_quick_5x100000.json``, plus ``_seeds{a}-{b}`` for
+seeds other than 0 .. n-1) with device, versions and wall
 times, and beside it the ``.png`` of both variants' return and violation-rate curves
 (``--plot JSON`` redraws it from a written JSON).
 

@@ -25,8 +25,9 @@ cost and length and the per-layer compression ratios, the evaluation curves, dev
 versions, wall time, config) and ``reduction_lam{a}_{b}.png``: |W| of the fourth layer
 (256 x 128, the thesis's Figure 2) of seed 0, uncompressed beside compressed, exact zeros
 white. Off the default seeds or steps the names end in ``_{seeds}x{steps}``
-(``reduction_lam1_1_3x10000.json``: 3 seeds x 10 000 steps), so a smaller run never
-overwrites the default one.
+(``reduction_lam1_1_3x10000.json``: 3 seeds x 10 000 steps), plus ``_seeds{a}-{b}`` when
+the seeds are not 0 .. n-1 (``reduction_lam0.1_0.1_2x100000_seeds3-4.json``), so a smaller
+run never overwrites the default one, nor a run on other seeds.
 
 Not resumable: one call trains everything (the full default is a single GPU job).
 
