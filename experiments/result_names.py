@@ -22,7 +22,6 @@ def size_suffix(
     size = f"_{len(seeds)}x{steps}"
     if seeds == list(range(len(seeds))):
         return size
-    contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
-    label = f"{seeds[0]}-{seeds[-1]}" if contiguous else "_".join(map(str, seeds))
-    label = str(seeds[0]) if len(seeds) == 1 else label
-    return f"{size}_seeds{label}"
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{size}_seeds{seeds[0]}-{seeds[-1]}"
+    return f"{size}_seeds{'_'.join(map(str, seeds))}"
