@@ -52,12 +52,12 @@ LPPO_RECIPE = (
 #: The thesis defaults with only the ratio clip, or only the multiplier rate, of the recipe
 #: (which of the two settings stops the late collapse of the defaults on Point-Circle).
 LPPO_CLIP_ONLY = ("clip_lyapunov_ratio=True",)
+LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
 #: LPPO with the original code's multiplier: log lambda learned by the joint Adam, which
 #: moves log lambda by up to about the learning rate per minibatch step while the
 #: decrease-condition term keeps its sign, however small it is (the thesis's projected
 #: ascent moves lambda in proportion to the term).
 LPPO_CODE_MULTIPLIER = ("lagrange_update=log_adam",)
-LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
 
 
 def lcpo_vs_cpo(name: str, env: str, figs: str) -> Experiment:
