@@ -16,9 +16,11 @@ class Experiment:
             a fifth element, ``--sweep`` items: the run is one swept program
             (:mod:`lyajax.sweep`) and each grid point is reported as ``label point``.
         metrics: ``metrics.csv`` columns of the figure (e.g. ``eval/return``).
+        seeds: the training seeds unless ``--seeds`` says otherwise (the thesis's 10).
     """
 
     name: str
     claim: str
     runs: dict
     metrics: tuple = ("eval/return", "eval/safety_cost")
+    seeds: str = "0-9"

@@ -17,7 +17,10 @@ selected run's, and ``--fast-solver`` trains the MJX runs on their ``-fast`` sol
 ``reason``; :mod:`experiments.budgets`), the reason kept next to the run for later reports.
 
 ``--quick`` shrinks every run to a few thousand env steps with small networks (a CPU
-smoke run for the tests); its results go to ``<name>_quick.*``.
+smoke run for the tests); its results go to ``<name>_quick.*``. A run off the default 10
+seeds (:attr:`Experiment.seeds`) or the thesis budgets gets its own run folders and results name
+(``<name>_fast_4x100000.*``, ``<name>_4seeds.*``; :func:`size_name`), so it never
+overwrites the default-size result.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import numpy as np
 
 from experiments import budgets, harness, learning_args, tables
 from experiments.experiment import Experiment
+from experiments.result_names import size_suffix
 from lyajax import runs
 
 OFF_QUICK = (
@@ -260,11 +264,21 @@ def report(exp: Experiment, root: Path, results: Path, stem: str, walls: dict) -
     harness.log(f"wrote {results / stem}.json, .png and .md")
 
 
+def size_name(exp: Experiment, args: argparse.Namespace) -> str:
+    """The results-name suffix of a run off the experiment's default seeds or the thesis
+    budgets (``_4x100000``, ``_4seeds``, ``_seeds4-7``;
+    :func:`experiments.result_names.size_suffix`), so that it never overwrites a
+    default-size result."""
+    seeds, default = runs.parse_seeds(args.seeds), runs.parse_seeds(exp.seeds)
+    return size_suffix(seeds, args.steps, default, None)
+
+
 def main(exp: Experiment, argv=None) -> int:
     """Command line of an experiment module (see the module docstring)."""
     args = learning_args.parse(exp, argv)
     stem = f"{exp.name}_quick" if args.quick else exp.name
     stem += "_fast" if args.fast_solver else ""
+    stem += "" if args.quick else size_name(exp, args)
     root = args.root or Path("runs") / stem
     walls = train_all(exp, args, root) if "train" in args.stage else {}
     if "report" in args.stage:

@@ -20,8 +20,8 @@ def parser(exp: Experiment) -> argparse.ArgumentParser:
     """The command line of an experiment module."""
     p = argparse.ArgumentParser(description=f"{exp.name}: {exp.claim}")
     p.add_argument("--runs", help=f"comma-separated labels (default all: {', '.join(exp.runs)})")
-    p.add_argument("--seeds", default="0-9", help="training seeds (default 0-9)")
-    p.add_argument("--root", type=Path, help=f"run directories (default runs/{exp.name})")
+    p.add_argument("--seeds", default=exp.seeds, help=f"training seeds (default {exp.seeds})")
+    p.add_argument("--root", type=Path, help="run directories (default runs/<results name>)")
     p.add_argument("--results", type=Path, default=harness.RESULTS, help="summary folder")
     p.add_argument("--quick", action="store_true", help="tiny CPU smoke run")
     p.add_argument("--stage", default="train,report", help="train, report")

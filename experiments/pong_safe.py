@@ -59,8 +59,8 @@ def experiment(quick: bool = False) -> Experiment:
     """The full experiment, or its CPU smoke version (name ``pong_safe_quick``)."""
     loop, steps = (QUICK_LOOP, 16) if quick else (LOOP, STEPS)
     runs = {algo: (algo, ENV, loop, steps) for algo in ("lppo", "ppo")}
-    name = "pong_safe_quick" if quick else "pong_safe"
-    return Experiment(name=name, claim=CLAIM, runs=runs, metrics=METRICS)
+    name, seeds = ("pong_safe_quick", "0-1") if quick else ("pong_safe", "0-9")
+    return Experiment(name=name, claim=CLAIM, runs=runs, metrics=METRICS, seeds=seeds)
 
 
 EXPERIMENT = experiment()
@@ -74,8 +74,6 @@ def main(argv=None) -> int:
     if "--quick" not in argv:
         return learning.main(EXPERIMENT, argv)
     argv.remove("--quick")
-    if "--seeds" not in argv:
-        argv += ["--seeds", "0-1"]
     return learning.main(QUICK, argv)
 
 

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from experiments import budgets, harness, learning, tables
+from experiments import budgets, harness, learning, learning_args, tables
 from experiments.catalog import CMDP_POINT_CIRCLE as EXP
 from lyajax import algos, runs
 
@@ -128,9 +128,21 @@ def test_fast_solver_trains_the_fast_variant_into_its_own_files(tmp_path, monkey
     argv += ["--root", str(tmp_path / "r"), "--results", str(tmp_path)]
     assert learning.main(CMDP_HALFCHEETAH, argv) == 0
     assert seen == ["halfcheetah-safe-fast", "halfcheetah-safe-fast"]
-    data = json.loads((tmp_path / "cmdp_halfcheetah_fast.json").read_text())
+    # off the thesis budget: its own name, never the default-size result's
+    data = json.loads((tmp_path / "cmdp_halfcheetah_fast_10x2000.json").read_text())
     assert {r["env"] for r in data["runs"].values()} == {"halfcheetah-safe-fast"}
     assert not (tmp_path / "cmdp_halfcheetah.json").exists()
+    assert not (tmp_path / "cmdp_halfcheetah_fast.json").exists()
+
+
+def test_runs_off_the_default_size_get_their_own_results_and_run_folders():
+    parse = learning_args.parse
+    assert learning.size_name(EXP, parse(EXP, [])) == ""
+    assert learning.size_name(EXP, parse(EXP, ["--seeds", "0-3"])) == "_4seeds"
+    assert learning.size_name(EXP, parse(EXP, ["--seeds", "4-7"])) == "_seeds4-7"
+    steps = ["--steps", "1000", "--budget-reason", "CPU"]
+    assert learning.size_name(EXP, parse(EXP, ["--seeds", "0-3", *steps])) == "_4x1000"
+    assert learning.size_name(EXP, parse(EXP, ["--seeds", "2,5", *steps])) == "_2x1000_seeds2_5"
 
 
 def test_diverged_steps_are_summed_over_chunks_and_seeds(tmp_path):

@@ -13,3 +13,11 @@ def test_result_names_keep_the_default_results():
     assert size_suffix([5, 6], 20_000, [0, 1], 20_000) == "_2x20000_seeds5-6"  # other seeds
     assert size_suffix([3, 7], 20_000, [0, 1], 20_000) == "_2x20000_seeds3_7"
     assert size_suffix([4], 20_000, [0, 1], 20_000) == "_1x20000_seeds4"
+
+
+def test_the_default_budget_names_the_seeds_alone():
+    """``steps=None`` (each run's own budget): the seeds are the only difference."""
+    assert size_suffix(range(10), None, range(10), None) == ""
+    assert size_suffix(range(4), None, range(10), None) == "_4seeds"
+    assert size_suffix([4, 5, 6, 7], None, range(10), None) == "_seeds4-7"
+    assert size_suffix(range(4), 5000, range(10), None) == "_4x5000"
