@@ -17,10 +17,10 @@ selected run's, and ``--fast-solver`` trains the MJX runs on their ``-fast`` sol
 ``reason``; :mod:`experiments.budgets`), the reason kept next to the run for later reports.
 
 ``--quick`` shrinks every run to a few thousand env steps with small networks (a CPU
-smoke run for the tests); its results go to ``<name>_quick.*``. A run off the default 10
-seeds (:attr:`Experiment.seeds`) or the thesis budgets gets its own run folders and results name
-(``<name>_fast_4x100000.*``, ``<name>_4seeds.*``; :func:`size_name`), so it never
-overwrites the default-size result.
+smoke run for the tests); its results go to ``<name>_quick.*``. A run off the module's
+default seeds (:attr:`Experiment.seeds`, 0-9) or the thesis budgets gets its own run
+folders and results name (``<name>_fast_4x100000.*``, ``<name>_4seeds.*``;
+:func:`size_name`), so it never overwrites the default-size result.
 """
 
 from __future__ import annotations
