@@ -78,7 +78,8 @@ class OffPolicyConfig:
         warmup_steps: random-action env steps before the first update (code: 1000).
         eval_every: env steps between evaluations (code: 2048), rounded to whole iterations.
         eval_episodes: deterministic evaluation episodes per evaluation (code: 10).
-        edge_buffer_size: capacity of the edge buffer D_c; 0 disables it (LSAC code: 1e6).
+        edge_buffer_size: capacity of the edge buffer D_c, capped at total_steps; 0
+            disables it (LSAC code: 1e6).
         edge_batch_size: minibatch size drawn from D_c (code: 256).
         edge_min_size: D_c must hold MORE than this many transitions for ``edge_ready``
             (code: 256, notes §1.4).
@@ -173,6 +174,13 @@ class OffPolicyConfig:
     def capacity(self) -> int:
         return self.rows * self.num_envs
 
+    @property
+    def edge_capacity(self) -> int:
+        """Slots of the edge buffer: ``edge_buffer_size`` capped at the budget, like the main
+        buffer (a run never stores more transitions than it takes, and sampling draws from
+        the filled slots only, so the cap changes memory, not results)."""
+        return min(self.edge_buffer_size, max(self.total_steps, self.num_envs))
+
 
 class OffPolicyCarry(NamedTuple):
     """Everything the loop carries (one seed).
@@ -216,7 +224,7 @@ def _init(spec: LoopSpec, example: Transition, key, hp=None) -> OffPolicyCarry:
     cfg = spec.config
     init = loop_parts.init_agent_and_envs(spec, key, hp, cfg.num_envs)
     agent_state, env_state, eval_start, k_loop = init
-    edge = buffers.edge_init(example, cfg.edge_buffer_size) if cfg.edge_buffer_size else None
+    edge = buffers.edge_init(example, cfg.edge_capacity) if cfg.edge_buffer_size else None
     return OffPolicyCarry(
         agent=agent_state,
         env=env_state,

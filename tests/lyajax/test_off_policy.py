@@ -104,6 +104,16 @@ def test_metrics_names_and_shapes(trainer, one_shot):
     assert M.DIVERGED not in m and M.EVAL_DIVERGED not in m  # the env has no info["diverged"]
 
 
+def test_edge_buffer_is_capped_at_the_budget_like_the_main_buffer():
+    """An edge buffer larger than the budget could never fill: it gets the budget's slots."""
+    big = replace(SMALL, edge_buffer_size=1_000_000)
+    assert big.edge_capacity == 160 and SMALL.edge_capacity == 50
+    trainer = make_train(ConstCostEnv(edge=True), (), lac.make(2, 1, TINY_LAC), big)
+    carry = jax.eval_shape(trainer.init, jax.random.key(0))
+    assert carry.edge.data.obs.shape[0] == 160
+    assert carry.buffer.data.obs.shape[:2] == (50, 2)  # main: min(100, 160) slots in 2 envs
+
+
 def test_transfer_guard(jitted):
     key = jax.device_put(jax.random.key(1))
     jitted["train"](key)  # compile (and constant transfers) outside the guard
