@@ -165,10 +165,14 @@ class OffPolicyConfig:
         return self.num_evals * self.steps_per_eval
 
     @property
+    def most_stored(self) -> int:
+        """The most transitions a run can store: its budget (at least one per env)."""
+        return max(self.total_steps, self.num_envs)
+
+    @property
     def rows(self) -> int:
         """Time rows of the main buffer (capacity per env)."""
-        cap = min(self.buffer_size, max(self.total_steps, self.num_envs))
-        return max(1, cap // self.num_envs)
+        return max(1, min(self.buffer_size, self.most_stored) // self.num_envs)
 
     @property
     def capacity(self) -> int:
@@ -179,7 +183,7 @@ class OffPolicyConfig:
         """Slots of the edge buffer: ``edge_buffer_size`` capped at the budget, like the main
         buffer (a run never stores more transitions than it takes, and sampling draws from
         the filled slots only, so the cap changes memory, not results)."""
-        return min(self.edge_buffer_size, max(self.total_steps, self.num_envs))
+        return min(self.edge_buffer_size, self.most_stored)
 
 
 class OffPolicyCarry(NamedTuple):
