@@ -20,12 +20,15 @@ selected run's, and ``--fast-solver`` trains the MJX runs on their ``-fast`` sol
 smoke run for the tests); its results go to ``<name>_quick.*``. A run off the module's
 default seeds (:attr:`Experiment.seeds`, 0-9) or the thesis budgets gets its own run
 folders and results name (``<name>_fast_4x100000.*``, ``<name>_4seeds.*``;
-:func:`size_name`), so it never overwrites the default-size result.
+:func:`size_name`), so it never overwrites the default-size result. A report keeps the
+rows of the earlier one at the same name whose runs it does not find (``"kept": true``),
+and refuses to write anything when it finds no run at all.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -254,9 +257,43 @@ def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:
     return walls
 
 
+def no_runs_message(exp: Experiment, root: Path) -> str:
+    """Why a report found nothing to report, with the run folders of the experiment that
+    do exist beside ``root`` (a run off the default size lives in its own)."""
+    near = sorted(p.name for p in root.parent.glob(f"{exp.name}*") if p.is_dir())
+    hint = f"; beside it: {', '.join(near)}" if near else ""
+    return (
+        f"{exp.name}: no trained run under {root} (none of {', '.join(exp.runs)} has a "
+        f"{runs.METRICS}){hint}. A run trained with --steps, --seeds, --quick or --fast-solver "
+        "is reported by the same options (or --root); nothing was written."
+    )
+
+
+def earlier_runs(path: Path, fresh: dict) -> dict:
+    """The entries of the earlier report at ``path`` whose labels ``fresh`` lacks, marked
+    ``"kept": True``: a report of some runs never drops the others' finished results."""
+    if not path.is_file():
+        return {}
+    try:
+        earlier = json.loads(path.read_text())["runs"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise SystemExit(
+            f"{path}: the earlier report is unreadable ({err}); it may hold finished "
+            "results, so it is not overwritten: move it away or repair it"
+        ) from None
+    return {k: v | {"kept": True} for k, v in earlier.items() if k not in fresh}
+
+
 def report(exp: Experiment, root: Path, results: Path, stem: str, walls: dict) -> None:
-    """``<results>/<stem>.json``, ``.png`` and ``.md`` of what exists under ``root``."""
+    """``<results>/<stem>.json``, ``.png`` and ``.md`` of what exists under ``root``, with
+    the rows of an earlier report there whose runs are not under ``root`` kept."""
     data = summarise(exp, root, walls)
+    if not data["runs"]:
+        raise SystemExit(no_runs_message(exp, root))
+    kept = earlier_runs(results / f"{stem}.json", data["runs"])
+    if kept:
+        harness.log(f"{exp.name}: kept from the earlier report: {', '.join(kept)}")
+    data["runs"] |= kept
     results.mkdir(parents=True, exist_ok=True)
     runs.write_json(results / f"{stem}.json", data)
     plot(exp, data, results / f"{stem}.png")

@@ -109,6 +109,9 @@ def notes(data: dict) -> list[str]:
     if counted:
         cells = [f"{k} {sig3(d['train'])} / {sig3(d['eval'])}" for k, d in counted.items()]
         out.append("diverged physics steps (train / eval, all seeds): " + "; ".join(cells))
+    kept = [k for k, r in data["runs"].items() if r.get("kept")]
+    if kept:
+        out.append(f"kept from the earlier report (no run folder this time): {', '.join(kept)}")
     for label, run in data["runs"].items():
         if run["budget"]["reason"] is not None:
             out.append(f"budget of {label}: {run['budget']['reason']}")

@@ -198,3 +198,39 @@ def test_sweep_points_are_rows_with_the_declared_budget(tmp_path):
     assert table_row(md, "lac alpha3=0.1")[3:8] == ["1", "600000 / 600000", "2 ± 0", "—", "2"]
     assert table_row(md, "lac alpha3=0.3")[5] == "6 ± 0"
     assert "device unknown; jax unknown; numpy unknown" in md
+
+
+def test_a_report_that_finds_no_run_writes_nothing_and_names_the_sized_folders(tmp_path):
+    (tmp_path / f"{EXP.name}_4x1000").mkdir()  # a run folder of a smaller run beside it
+    earlier = tmp_path / f"{EXP.name}.json"
+    earlier.write_text('{"runs": {"ppo": {}}}')
+    argv = ["--stage", "report", "--root", str(tmp_path / EXP.name), "--results", str(tmp_path)]
+    with pytest.raises(SystemExit) as err:
+        learning.main(EXP, argv)
+    msg = str(err.value)
+    assert f"no trained run under {tmp_path / EXP.name}" in msg
+    assert f"beside it: {EXP.name}_4x1000" in msg and "nothing was written" in msg
+    assert earlier.read_text() == '{"runs": {"ppo": {}}}'
+    assert not (tmp_path / f"{EXP.name}.md").exists()
+
+
+def test_a_report_of_some_runs_keeps_the_earlier_rows_of_the_others(tmp_path):
+    write_run(tmp_path / "r" / "ppo", "ppo", 2000)
+    first, _ = report(tmp_path)
+    (tmp_path / "r" / "ppo" / runs.METRICS).unlink()  # trained elsewhere next time
+    write_run(tmp_path / "r" / "sppo", "sppo", 2000)
+    data, md = report(tmp_path)
+    assert set(data["runs"]) == {"ppo", "sppo"}
+    assert data["runs"]["ppo"] == first["runs"]["ppo"] | {"kept": True}
+    assert "kept" not in data["runs"]["sppo"]
+    assert table_row(md, "ppo")[5] == "12 ± 2"
+    assert "- kept from the earlier report (no run folder this time): ppo\n" in md
+
+
+def test_an_unreadable_earlier_report_is_not_overwritten(tmp_path):
+    write_run(tmp_path / "r" / "ppo", "ppo", 2000)
+    earlier = tmp_path / f"{EXP.name}.json"
+    earlier.write_text("{truncated")
+    with pytest.raises(SystemExit, match="the earlier report is unreadable"):
+        report(tmp_path)
+    assert earlier.read_text() == "{truncated"
