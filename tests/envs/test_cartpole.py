@@ -280,3 +280,16 @@ def test_impulse_wrapper_pushes_once_away_from_origin():
     plain, pushed = np.asarray(run(env)), np.asarray(run(kicked))
     dv = pushed - plain  # cart-velocity change: only from step 1 on, positive (x > 0)
     assert dv[0] == 0.0 and dv[1] > 1.0 and dv[2] == pytest.approx(dv[1], rel=0.05)
+
+
+def test_cost_task_step_cost_does_not_depend_on_the_action(envs):
+    """Explicit Euler moves x and θ with the old velocities and eq. (5-1) reads only x and θ,
+    so c(s, a) of ``cartpole-cost`` is the same for every action while the next velocities
+    differ: a Lyapunov function fitted to the one-step cost is flat in the action (the
+    reason LAC with ``lyapunov=cost`` learns nothing there, experiments/RESULTS.md)."""
+    env, params, step, _ = envs["cartpole-cost"]
+    st = _state(env, params, [1.0, 0.5, 0.1, -0.3])
+    key = jax.random.key(1)
+    out = [step(key, st, jnp.array([a], jnp.float32), params) for a in (-1.0, 0.0, 1.0)]
+    assert len({float(o.cost) for o in out}) == 1
+    assert len({float(o.sim[3]) for o in out}) == 3  # θ̇ does respond to the action
