@@ -276,6 +276,8 @@ def earlier_runs(path: Path, fresh: dict) -> dict:
         return {}
     try:
         earlier = json.loads(path.read_text())["runs"]
+        if not isinstance(earlier, dict):
+            raise TypeError(f"'runs' is a {type(earlier).__name__}, not an object")
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise SystemExit(
             f"{path}: the earlier report is unreadable ({err}); it may hold finished "
