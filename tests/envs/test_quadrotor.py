@@ -153,6 +153,32 @@ def test_hand_policy_tracks_helix_while_feasible(run_policy):
     assert np.all(np.isfinite(np.asarray(sim)))
 
 
+def test_cost_task_makes_ending_early_cheaper_than_tracking(envs):
+    """quadrotor-cost sums d until the tracking fails, with nothing for ending: the zero
+    action's short episode costs less than the hand tracker's long one, so a cost
+    minimiser is not pushed to track (why LAC stays at the zero action's episode,
+    experiments/RESULTS.md)."""
+    env, p = envs[0], quad.default_params()
+
+    def episode(zero_action):
+        def body(st, _):
+            a = tracking_policy(st, p) * (1.0 - zero_action)
+            nxt = env.step(KEY, st, a, p)
+            return nxt, (nxt.terminated, nxt.cost)
+
+        return jax.lax.scan(body, env.reset(KEY, p), None, length=2000)[1]
+
+    def length_and_cost(zero_action):
+        terminated, cost = map(np.asarray, jax.jit(episode)(jnp.float32(zero_action)))
+        n = first_termination(terminated)
+        return n, float(cost[:n].sum())
+
+    n_zero, cost_zero = length_and_cost(1.0)
+    n_track, cost_track = length_and_cost(0.0)
+    assert n_zero < 150 and n_track > 5 * n_zero
+    assert cost_zero > 0 and cost_track > 5 * cost_zero
+
+
 def at_position(env, params, offset):
     st = env.reset(KEY, params)
     return st._replace(sim=quad.hover_state(st.sim[0:3] + jnp.asarray(offset, jnp.float32)))
