@@ -46,17 +46,20 @@ def tracking_policy(state, params):
 
 @pytest.fixture(scope="module")
 def run_policy(envs):
-    env = envs[1]
+    """(terminated, tracking error, sim state, cost) per step of the hand tracker, or of
+    the zero action, over 2000 steps of quadrotor-safe (``cost_task``: quadrotor-cost)."""
 
-    def run(params, zero_action):
+    def run(params, zero_action, cost_task=False):
+        env = envs[0] if cost_task else envs[1]
+
         def body(st, _):
             a = tracking_policy(st, params) * (1.0 - zero_action)
             nxt = env.step(KEY, st, a, params)
-            return nxt, (nxt.terminated, nxt.info["tracking_error"], nxt.sim)
+            return nxt, (nxt.terminated, nxt.info["tracking_error"], nxt.sim, nxt.cost)
 
         return jax.lax.scan(body, env.reset(KEY, params), None, length=2000)[1]
 
-    return jax.jit(run)
+    return jax.jit(run, static_argnames="cost_task")
 
 
 def first_termination(terminated):
@@ -138,8 +141,8 @@ def test_pd_controller_returns_to_a_fixed_setpoint():
 
 def test_hand_policy_tracks_helix_while_feasible(run_policy):
     p = quad.default_params()
-    zero_term, _, _ = run_policy(p, jnp.float32(1.0))
-    term, err, _ = run_policy(p, jnp.float32(0.0))
+    zero_term, _, _, _ = run_policy(p, jnp.float32(1.0))
+    term, err, _, _ = run_policy(p, jnp.float32(0.0))
     n_zero, n_track = first_termination(zero_term), first_termination(term)
     # zero action holds position while the helix moves away: ~0.1 m after ~0.5 s
     assert n_zero is not None and n_zero < 150
@@ -147,29 +150,22 @@ def test_hand_policy_tracks_helix_while_feasible(run_policy):
     # R w^2 > 2.7 m/s^2 after ~4.2 s, so even a good policy ends before ~1000 steps
     assert n_track is not None and 700 <= n_track <= 1100
     # on a slower helix (40 s) the same policy tracks the whole episode within 1 cm
-    term, err, sim = run_policy(p._replace(helix_time=jnp.float32(40.0)), jnp.float32(0.0))
+    term, err, sim, _ = run_policy(p._replace(helix_time=jnp.float32(40.0)), jnp.float32(0.0))
     assert first_termination(term) is None
     assert float(jnp.max(err)) < 0.01
     assert np.all(np.isfinite(np.asarray(sim)))
 
 
-def test_cost_task_makes_ending_early_cheaper_than_tracking(envs):
+def test_cost_task_makes_ending_early_cheaper_than_tracking(run_policy):
     """quadrotor-cost sums d until the tracking fails, with nothing for ending: the zero
     action's short episode costs less than the hand tracker's long one, so a cost
     minimiser is not pushed to track (why LAC stays at the zero action's episode,
     experiments/RESULTS.md)."""
-    env, p = envs[0], quad.default_params()
-
-    def episode(zero_action):
-        def body(st, _):
-            a = tracking_policy(st, p) * (1.0 - zero_action)
-            nxt = env.step(KEY, st, a, p)
-            return nxt, (nxt.terminated, nxt.cost)
-
-        return jax.lax.scan(body, env.reset(KEY, p), None, length=2000)[1]
+    p = quad.default_params()
 
     def length_and_cost(zero_action):
-        terminated, cost = map(np.asarray, jax.jit(episode)(jnp.float32(zero_action)))
+        terminated, _, _, cost = run_policy(p, jnp.float32(zero_action), cost_task=True)
+        terminated, cost = np.asarray(terminated), np.asarray(cost)
         n = first_termination(terminated)
         return n, float(cost[:n].sum())
 
