@@ -53,6 +53,10 @@ LPPO_RECIPE = (
 #: (which of the two settings stops the late collapse of the defaults on Point-Circle).
 LPPO_CLIP_ONLY = ("clip_lyapunov_ratio=True",)
 LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
+#: LSAC/SSAC with the original code's hidden activation (relu; §5-3-2 gives tanh), the one
+#: setting that let them balance early on CartPole-Safe in short diagnostic runs
+#: (experiments/RESULTS.md, CartPole-Safe off-policy section).
+CODE_RELU = ("activation=relu",)
 #: LPPO with the original code's multiplier: log lambda learned by the joint Adam, which
 #: moves log lambda by up to about the learning rate per minibatch step while the
 #: decrease-condition term keeps its sign, however small it is (the thesis's projected
@@ -123,7 +127,11 @@ CMDP_CARTPOLE = six_cmdp(
     "cartpole-safe",
     "LSAC converges to (almost) zero safety cost at a higher return than SSAC; SSAC "
     "fails to find a safe policy (thesis Figs. 5-12, 5-13).",
-    extra={"lppo-recipe": ("lppo", "cartpole-safe", LPPO_RECIPE, None)},
+    extra={
+        "lppo-recipe": ("lppo", "cartpole-safe", LPPO_RECIPE, None),
+        "lsac-relu": ("lsac", "cartpole-safe", CODE_RELU, None),
+        "ssac-relu": ("ssac", "cartpole-safe", CODE_RELU, None),
+    },
 )
 CMDP_POINT_CIRCLE = six_cmdp(
     "cmdp_point_circle",
@@ -184,19 +192,22 @@ ABLATION_ALPHA3 = Experiment(
 # Thesis Figs. 5-28/5-29: LSAC on CartPole-Safe with the safe set shrunk to |x| <= x_bar.
 # x_bar in {0, 1, 2, 3, 4} m is the env's ``constraint_position`` (0 is approximated by
 # 1e-3 m: the parameter must be positive); the safety cost starts at that position
-# (``safety_margin=1``). One swept program over the five values.
+# (``safety_margin=1``). One swept program over the five values; ``lsac-relu`` is the same
+# with the original code's relu (see CODE_RELU).
 XBAR = {"0": 1e-3, "1": 1.0, "2": 2.0, "3": 3.0, "4": 4.0}
+XBAR_SWEEP = ("env.constraint_position=" + ",".join(f"{v:g}" for v in XBAR.values()),)
 ABLATION_CONSTRAINT = Experiment(
     name="ablation_constraint",
     claim="As the safe set shrinks LSAC trades return for safety, and it fails (the pole "
     "falls at once) when only the origin is safe (thesis Figs. 5-28, 5-29).",
     runs={
-        "lsac": (
+        "lsac": ("lsac", "cartpole-safe", ("env.safety_margin=1",), None, XBAR_SWEEP),
+        "lsac-relu": (
             "lsac",
             "cartpole-safe",
-            ("env.safety_margin=1",),
+            ("env.safety_margin=1", *CODE_RELU),
             None,
-            ("env.constraint_position=" + ",".join(f"{v:g}" for v in XBAR.values()),),
-        )
+            XBAR_SWEEP,
+        ),
     },
 )
