@@ -89,7 +89,7 @@ def _resume_jobs(args: argparse.Namespace) -> tuple[Path | None, list[_Job]]:
     """The run (or every group of a grouped sweep) rebuilt from config.json."""
     run_dir = Path(args.resume)
     record = runs.read_config(run_dir)
-    if "groups" not in record:
+    if "group" in record or "groups" not in record:  # a plain run, or a one-program sweep
         built, fresh = _resume_build(run_dir, args)
         _check_memory(built.trainer, fresh["seeds"], fresh["devices"])
         return None, [_Job(run_dir, built, fresh)]

@@ -130,6 +130,24 @@ def test_static_field_runs_groups_and_merges_resumably(tmp_path):
         assert proc.main(resume) == 0  # finished: no-op
 
 
+def test_one_program_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
+    """A sweep of traced values is one program in the run directory itself (no groups):
+    stopped after one chunk, ``--resume`` continues it from the checkpoint and the finished
+    rows equal those of the same sweep run without a stop, bit for bit."""
+    items = ["--sweep", "env.gravity=9.8,11"]
+    stopped = tmp_path / "stopped"
+    with CliProcess() as proc:
+        assert proc.main(_argv(tmp_path / "whole", *items)) == 0
+        assert proc.main(_argv(stopped, *items, "--max-chunks", "1")) == 0
+        assert (stopped / runs.CHECKPOINT).is_file() and not (stopped / "group-0").exists()
+        assert proc.main(["train", "--resume", str(stopped), "--no-progress"]) == 0
+    whole = runs.read_metrics(tmp_path / "whole" / runs.METRICS)
+    resumed = runs.read_metrics(stopped / runs.METRICS)
+    assert resumed["env_steps"].max() == 1000 and sorted(set(resumed["sweep"])) == [0, 1]
+    for name in whole:
+        np.testing.assert_array_equal(resumed[name], whole[name], err_msg=name)
+
+
 def test_eval_refuses_a_swept_run_by_name(tmp_path):
     d = tmp_path / "r"
     d.mkdir()
