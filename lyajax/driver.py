@@ -267,6 +267,9 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         loop.save()
         guard.reported = True
         what = f"stopped by {e}" if isinstance(e, stopping.Stopped) else "interrupted"
+        runs.record_timing(run_dir, {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
+                                     "evals_done": loop.saved, "finished": False,
+                                     "stopped_by": what.removeprefix("stopped by ")})  # fmt: skip
         bar.write(
             f"{what} at env step {loop.done * spe}; checkpoint at env step "
             f"{loop.saved * spe}; resume with: {runs.resume_command(run_dir)}"

@@ -152,8 +152,15 @@ def test_signal_stops_with_a_checkpoint(fake, tmp_path, capsys, monkeypatch):  #
     assert f"stopped by SIGTERM at env step 300; checkpoint at env step 300; resume with: " \
         f"lyajax train --resume {out}" in err  # fmt: skip
     assert checkpoints.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 3
+    (stopped,) = runs.read_timing(out)  # the stopped invocation's seconds are kept too
+    assert (stopped["stopped_by"], stopped["evals_done"], stopped["finished"]) == (
+        "SIGTERM",
+        3,
+        False,
+    )
     monkeypatch.setattr(driver._Loop, "step", real_step)
     assert cli.main(RESUME + [str(out)]) == 0
+    assert [t["finished"] for t in runs.read_timing(out)] == [False, True]
     a = runs.read_metrics(tmp_path / "full" / runs.METRICS)
     b = runs.read_metrics(out / runs.METRICS)
     np.testing.assert_array_equal(a["eval/cost"], b["eval/cost"])
