@@ -153,11 +153,8 @@ def test_signal_stops_with_a_checkpoint(fake, tmp_path, capsys, monkeypatch):  #
         f"lyajax train --resume {out}" in err  # fmt: skip
     assert checkpoints.read_checkpoint_meta(out / runs.CHECKPOINT)["evals_done"] == 3
     (stopped,) = runs.read_timing(out)  # the stopped invocation's seconds are kept too
-    assert (stopped["stopped_by"], stopped["evals_done"], stopped["finished"]) == (
-        "SIGTERM",
-        3,
-        False,
-    )
+    assert stopped["stopped_by"] == "SIGTERM" and stopped["evals_done"] == 3
+    assert stopped["finished"] is False and stopped["run_s"] > 0
     monkeypatch.setattr(driver._Loop, "step", real_step)
     assert cli.main(RESUME + [str(out)]) == 0
     assert [t["finished"] for t in runs.read_timing(out)] == [False, True]
