@@ -161,6 +161,7 @@ def train_run(
     ``run_dir/config.json`` must already exist. One compile of ``vmap(run(., chunk_evals))``
     serves every chunk. After each chunk: rows to ``metrics.csv`` (atomic rewrite), NaN
     check, checkpoint if ``checkpoint_secs`` passed since the last one, progress update.
+    Each call appends its summary to ``timing.json``, however it ends (but divergence).
     A checkpoint is always written when the loop ends for any reason but divergence: the
     last chunk, ``max_chunks``, ``deadline``, or a stop signal (:mod:`lyajax.stopping`).
 
@@ -244,8 +245,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     if restored is not None and restored[1] == n_evals:  # finished: nothing to compile
         print(f"{run_dir}: already finished; nothing to train", file=sys.stderr)
         checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(restored[0]))
-        return {"compile_s": 0.0, "run_s": 0.0, "evals_done": n_evals, "finished": True,
-                "stopped_by": None}  # fmt: skip
+        return _timing(run_dir, 0.0, None, n_evals, True, None)
     last = log.rows[-1][1] if log.rows else None  # env_steps of the last row kept
     sink = loggers.open_loggers(opts.logger, run_dir, resume=opts.resume, last_step=last)
     keys, template, init, run, compile_s = compile_chunks(trainer, seeds, chunk_evals, opts.devices)
@@ -267,9 +267,7 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
         loop.save()
         guard.reported = True
         what = f"stopped by {e}" if isinstance(e, stopping.Stopped) else "interrupted"
-        runs.record_timing(run_dir, {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
-                                     "evals_done": loop.saved, "finished": False,
-                                     "stopped_by": what.removeprefix("stopped by ")})  # fmt: skip
+        _timing(run_dir, compile_s, t0, loop.saved, False, what.removeprefix("stopped by "))
         bar.write(
             f"{what} at env step {loop.done * spe}; checkpoint at env step "
             f"{loop.saved * spe}; resume with: {runs.resume_command(run_dir)}"
@@ -281,8 +279,17 @@ def _drive(run_dir, trainer, seeds, opts: _Options, budget, fingerprint, guard) 
     finished = loop.done == n_evals
     if finished:
         checkpoints.save_params(run_dir / runs.PARAMS, _agent_state(loop.state[0]))
-    return {"compile_s": compile_s, "run_s": time.perf_counter() - t0,
-            "evals_done": loop.done, "finished": finished, "stopped_by": stopped_by}  # fmt: skip
+    return _timing(run_dir, compile_s, t0, loop.done, finished, stopped_by)
+
+
+def _timing(run_dir, compile_s, t0, evals_done, finished, stopped_by) -> dict:
+    """The invocation's summary (``t0``: the loop's start, ``None`` if none ran), also
+    appended to ``run_dir/timing.json``: every exit records it, a stop signal's too."""
+    run_s = 0.0 if t0 is None else time.perf_counter() - t0
+    summary = {"compile_s": compile_s, "run_s": run_s, "evals_done": evals_done,
+               "finished": finished, "stopped_by": stopped_by}  # fmt: skip
+    runs.record_timing(run_dir, summary)
+    return summary
 
 
 def _chunks(loop: _Loop, bar, n_evals: int, max_chunks: int | None, budget) -> str | None:

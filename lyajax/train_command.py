@@ -128,8 +128,7 @@ def _train_job(job: _Job, args: argparse.Namespace, resume: bool, deadline) -> b
         fingerprint=record["fingerprint"],
         logger=args.logger,
     )
-    runs.record_timing(run_dir, summary)
-    if summary["finished"]:
+    if summary["finished"]:  # (train_run has recorded the invocation in timing.json)
         plotting.plot_run(run_dir)
     steps = summary["evals_done"] * record["steps_per_eval"]
     saved = "checkpoint written" if (run_dir / runs.CHECKPOINT).exists() else "no chunk ran"
