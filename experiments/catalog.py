@@ -58,7 +58,7 @@ LPPO_RATE_ONLY = ("lagrange_lr=0.2",)
 #: (experiments/RESULTS.md, CartPole-Safe off-policy section).
 CODE_RELU = ("activation=relu",)
 #: CODE_RELU with lambda's learning rate held (the others still decay to 0 over the run):
-#: whether the decayed multiplier rate lets LSAC's safety cost climb late in a short run.
+#: whether the decayed multiplier rate lets the safety cost climb late in a short run.
 CODE_RELU_HELD_LAMBDA_LR = (*CODE_RELU, "decay_lagrange_lr=False")
 #: CartPole-Safe's reward (eq. 5-2) divided by 10 through its two weights (20 and 1 become
 #: 2 and 0.1), the thesis's tanh kept: whether the reward's scale (a step ranges from about
@@ -140,6 +140,7 @@ CMDP_CARTPOLE = six_cmdp(
         "lsac-relu": ("lsac", "cartpole-safe", CODE_RELU, None),
         "ssac-relu": ("ssac", "cartpole-safe", CODE_RELU, None),
         "lsac-relu-held-lambda-lr": ("lsac", "cartpole-safe", CODE_RELU_HELD_LAMBDA_LR, None),
+        "ssac-relu-held-lambda-lr": ("ssac", "cartpole-safe", CODE_RELU_HELD_LAMBDA_LR, None),
         "lsac-reward-tenth": ("lsac", "cartpole-safe", REWARD_TENTH, None),
     },
 )
