@@ -60,10 +60,11 @@ CODE_RELU = ("activation=relu",)
 #: CODE_RELU with lambda's learning rate held (the others still decay to 0 over the run):
 #: whether the decayed multiplier rate lets the safety cost climb late in a short run.
 CODE_RELU_HELD_LAMBDA_LR = (*CODE_RELU, "decay_lagrange_lr=False")
-#: CartPole-Safe's reward (eq. 5-2) divided by 10 through its two weights (20 and 1 become
-#: 2 and 0.1), the thesis's tanh kept: whether the reward's scale (a step ranges from about
-#: -180 to +20) is what keeps the bounded tanh features slow. The safety cost is unchanged,
-#: so the constraint weighs ten times more against the return than at the thesis scale.
+#: CartPole-Safe's reward (eq. 5-2) divided by 10 through its two weights (the default
+#: position weight 1 becomes 0.1, the angle weight 20 becomes 2), the thesis's tanh kept:
+#: whether the reward's scale (a step ranges from about -180 to +20) is what keeps the
+#: bounded tanh features slow. The safety cost is unchanged, so the constraint weighs ten
+#: times more against the return than at the thesis scale.
 REWARD_TENTH = ("env.reward_position_weight=0.1", "env.reward_angle_weight=2.0")
 #: LPPO with the original code's multiplier: log lambda learned by the joint Adam, which
 #: moves log lambda by up to about the learning rate per minibatch step while the
