@@ -24,7 +24,7 @@ from envs_jax import registry
 from lyajax import algos, builder, checkpoints, cli, overrides, runs
 from lyajax.train.config import check_range
 from lyajax.types import Trainer
-from tests.cli_process import cli_main_in_subprocess, subprocess_env
+from tests.cli_process import REPO, cli_main_in_subprocess, subprocess_env
 
 # ----------------------------------------------------------------------------- a fake algorithm
 
@@ -116,6 +116,22 @@ def test_list(capsys):
     assert "algorithms:" in out and "lac" in out and "environments:" in out
     for name in envs_jax.names():
         assert name in out
+
+
+def test_python_m_lyajax_is_the_command():
+    """``python -m lyajax`` (project on PYTHONPATH, no installed script) runs the same CLI,
+    exit status included."""
+    run = [sys.executable, "-m", "lyajax"]
+    env = {**subprocess_env(), "PYTHONPATH": str(REPO)}
+    listed = subprocess.run([*run, "list"], capture_output=True, text=True, env=env, check=False)
+    assert listed.returncode == 0 and "cartpole-cost" in listed.stdout
+    bad = subprocess.run(
+        [*run, "train", "--algo", "no-such-algo", "--env", "cartpole-cost"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert bad.returncode == 2 and "no-such-algo" in bad.stderr
 
 
 def test_train_writes_run_dir(fake, tmp_path):
