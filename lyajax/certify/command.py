@@ -77,6 +77,12 @@ def summary_lines(record: dict) -> list[str]:
             f"alpha3 {s['alpha3']:g}, margin per state {pointwise}, in expectation "
             f"{_margin(s['alpha3_margin_expectation'])}{found}"
         )
+        h = s.get("horizon_sum")
+        if h:
+            lines.append(
+                f"    {h['horizon']}-step sum: fit corr {_margin(h['fit_corr'])}, the exact sum's "
+                f"margin in expectation {_margin(h['exact_sum_margin_expectation'])}"
+            )
     return lines
 
 

@@ -18,7 +18,8 @@ and the trained ``alpha3``:
   A-8 on the samples);
 - MSS only: the bound A-7 ``J_c <= alpha2 (1 - gamma) / (alpha1 gamma (1 + alpha3 - gamma))
   E c(s0)`` with c(s0) the cost of each episode's first transition, beside the measured
-  discounted cost ``sum_t gamma^t c_t``.
+  discounted cost ``sum_t gamma^t c_t``;
+- N-step-sum critics: :func:`horizon_sum_check` (the exact sum's margin from the costs alone).
 """
 
 from __future__ import annotations
@@ -138,3 +139,50 @@ def seed_statistics(
         )
         out["bound_premise_holds"] = out["holds_in_expectation"]
     return out
+
+
+def horizon_sum_check(
+    lyap: np.ndarray, signal: np.ndarray, alive: np.ndarray, n: int, alpha3: float
+) -> dict | None:
+    """How an N-step-sum critic (LAC ``lyapunov=horizon``) compares with its exact target.
+
+    For ``L(s_t) = c_t + ... + c_{t+N-1}`` exactly, ``L(s_{t+1}) - L(s_t) + alpha3 c_t =
+    c_{t+N} - (1 - alpha3) c_t``, so the decrease condition holds in expectation only if
+    ``E c_{t+N} <= (1 - alpha3) E c_t``: the cost must shrink by ``1 - alpha3`` every N
+    steps. Its alpha3 margin in expectation is ``1 - E c_{t+N} / E c_t``, a property of the
+    closed loop alone. Computed on the steps t whose step t+N is still in the episode.
+
+    Args:
+        lyap, signal, alive: ``[E, T]`` per-step arrays (L(s_t), c_t, step taken).
+        n: the horizon N.
+        alpha3: the agent's.
+
+    Returns:
+        ``horizon``, ``fit_corr`` (Pearson, trained L vs the exact sum), ``fit_mean_ratio``
+        (mean L / mean exact sum), ``exact_sum_margin_expectation`` and whether the exact
+        sum would meet the condition at ``alpha3``; None if no episode is longer than N
+        steps.
+    """
+    alive = alive.astype(bool)
+    t_len = signal.shape[1]
+    if n < 1 or t_len <= n:
+        return None
+    c = np.where(alive, signal, 0.0).astype(np.float64)
+    full = alive[:, n:]  # step t + n taken, hence every step t..t+n
+    if not np.any(full):
+        return None
+    exact = sum(c[:, k : t_len - n + k] for k in range(n))[full]
+    fitted = lyap[:, : t_len - n][full].astype(np.float64)
+    c_t, c_tn = c[:, : t_len - n][full], c[:, n:][full]
+    mean_c = float(np.mean(c_t))
+    margin = 1.0 - float(np.mean(c_tn)) / mean_c if mean_c > 0 else None
+    corr = np.corrcoef(fitted, exact)[0, 1] if np.std(fitted) > 0 and np.std(exact) > 0 else None
+    ratio = float(np.mean(fitted)) / float(np.mean(exact)) if np.mean(exact) > 0 else None
+    return {
+        "horizon": int(n),
+        "samples": int(full.sum()),
+        "fit_corr": _f(corr) if corr is not None else None,
+        "fit_mean_ratio": _f(ratio) if ratio is not None else None,
+        "exact_sum_margin_expectation": _f(margin) if margin is not None else None,
+        "exact_sum_holds_in_expectation": None if margin is None else bool(margin >= alpha3),
+    }

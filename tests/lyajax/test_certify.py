@@ -117,6 +117,28 @@ def test_margins_by_hand():
     )  # a rise where c = 0: no alpha3 holds
 
 
+def test_horizon_sum_check_by_hand():
+    """Geometric cost c_t = rho^t and L = the exact 3-step sum: the exact sum's margin is
+    1 - rho^3; steps whose t + 3 lies past an episode's end are left out."""
+    rho, n, t_len = 0.8, 3, 20
+    c = np.tile(rho ** np.arange(t_len), (2, 1))
+    alive = np.ones((2, t_len), bool)
+    alive[1, 12:] = False  # the second episode ends after 12 steps
+    c[1, 12:] = 99.0  # whatever is stored after the end must not count
+    lyap = np.stack([sum(np.roll(c[e], -k) for k in range(n)) for e in range(2)])
+    lyap[1, 9:] = -5.0  # L where t + 3 >= 12: not counted either
+    h = stats.horizon_sum_check(lyap, c, alive, n, alpha3=0.4)
+    assert h["samples"] == (t_len - n) + (12 - n)
+    assert h["exact_sum_margin_expectation"] == pytest.approx(1 - rho**n)
+    assert h["fit_corr"] == pytest.approx(1.0) and h["fit_mean_ratio"] == pytest.approx(1.0)
+    assert h["exact_sum_holds_in_expectation"] is True  # 0.488 >= 0.4
+    ones = np.ones((1, 10))
+    flat = stats.horizon_sum_check(3.0 * ones, ones, ones, n, alpha3=0.8)
+    assert flat["exact_sum_margin_expectation"] == pytest.approx(0.0)  # cost never shrinks
+    assert flat["exact_sum_holds_in_expectation"] is False and flat["fit_corr"] is None
+    assert stats.horizon_sum_check(lyap[:, :3], c[:, :3], alive[:, :3], n, 0.4) is None
+
+
 def test_nan_critic_and_unsupported_algorithm_are_named():
     nan = np.full((1, 3), np.nan)
     ok = np.ones((1, 3))

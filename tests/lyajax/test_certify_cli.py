@@ -76,6 +76,7 @@ def test_certify_writes_json_csv_png(run_dir, capsys):
     assert s0["alpha3"] == pytest.approx(1.0) and s0["gamma"] == pytest.approx(0.99)
     assert sum(s0["residual_histogram"]["counts"]) == s0["checked"]
     assert {"alpha1", "alpha2", "bound_a7", "alpha3_margin_pointwise"} <= set(s0)
+    assert "horizon_sum" not in s0  # only for N-step-sum critics
     assert "versions" in record and record["timing"]["transitions"] > 0
     with open(run_dir / "certify" / "c.csv") as f:
         rows = list(csv.DictReader(f))
@@ -84,6 +85,16 @@ def test_certify_writes_json_csv_png(run_dir, capsys):
     assert (run_dir / "certify" / "c.png").stat().st_size > 5000
     assert cli.main(argv) == 2  # exists: needs --force
     assert "use --force" in capsys.readouterr().err
+
+
+def test_horizon_critic_gets_the_exact_sum_check(tmp_path, capsys):
+    sets = [*TINY, "lyapunov=horizon", "agent.horizon=3", "train.horizon=3", "alpha3=0.8"]
+    run = untrained_run(tmp_path / "h3", sets=sets, seeds=(0,))
+    assert cli.main(["certify", str(run), "--episodes", "4", "--no-search"]) == 0
+    assert "3-step sum: fit corr" in capsys.readouterr().out
+    h = json.loads((run / "certify" / "certificate.json").read_text())["seeds"][0]["horizon_sum"]
+    assert h["horizon"] == 3 and h["samples"] > 0
+    assert h["exact_sum_margin_expectation"] < 1.0  # a cost that never reaches exactly 0
 
 
 def test_bad_input_is_exit_2(run_dir, tmp_path, capsys):
