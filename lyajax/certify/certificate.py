@@ -190,6 +190,10 @@ def _seed_rows(spec, agent_states, seeds, steps, res, eta) -> list[dict]:
             gamma=float(gamma[i]),
             eta=eta,
         )
+        if spec.horizon > 0:  # an N-step-sum critic: beside its exact target
+            row["horizon_sum"] = stats.horizon_sum_check(
+                res["lyapunov"][i], steps.signal[i], steps.alive[i], spec.horizon, float(alpha3[i])
+            )
         rows.append({"seed": int(seed), "alpha3": float(alpha3[i]), "gamma": float(gamma[i])} | row)
     return rows
 
@@ -297,21 +301,5 @@ def certify_run(
         env_name=loaded.env_name,
         **options,
     )
-    _add_horizon_check(out, arrays, built.configs["agent"])
     out = {"run_dir": str(run_dir), "env": loaded.env_name, "policy": loaded.source} | out
     return out, arrays
-
-
-def _add_horizon_check(record: dict, arrays: dict, agent_config: Any) -> None:
-    """Per seed ``horizon_sum`` (:func:`lyajax.certify.stats.horizon_sum_check`) for an
-    N-step-sum critic (LAC ``lyapunov=horizon``); nothing for other critics."""
-    if getattr(agent_config, "lyapunov", None) != "horizon":
-        return
-    for i, row in enumerate(record["seeds"]):
-        row["horizon_sum"] = stats.horizon_sum_check(
-            arrays["lyapunov"][i],
-            arrays["signal"][i],
-            arrays["alive"][i],
-            int(agent_config.horizon),
-            row["alpha3"],
-        )

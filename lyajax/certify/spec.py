@@ -29,6 +29,8 @@ class LyapunovSpec(NamedTuple):
         lyapunov: ``lyapunov(agent_state, obs [obs], action [act]) -> []``.
         alpha3: ``alpha3(agent_state) -> []``, the decrease rate the agent was trained with.
         gamma: ``gamma(agent_state) -> []``, its discount (bound A-7).
+        horizon: N when L is trained towards an N-step cost sum (LAC ``lyapunov=horizon``),
+            else 0; N > 0 adds :func:`lyajax.certify.stats.horizon_sum_check` per seed.
     """
 
     algo: str
@@ -37,6 +39,7 @@ class LyapunovSpec(NamedTuple):
     lyapunov: Callable[[Any, jax.Array, jax.Array], jax.Array]
     alpha3: Callable[[Any], jax.Array]
     gamma: Callable[[Any], jax.Array]
+    horizon: int = 0
 
 
 def _state_action(field: str, cfg: Any) -> Callable:
@@ -95,4 +98,5 @@ def lyapunov_spec(algo: str, agent_config: Any) -> LyapunovSpec:
         alpha3 = lambda st: jnp.asarray(st.duals["alpha3"], jnp.float32)  # adaptive (eq. 4-13)
     else:
         alpha3 = _hp("alpha3")
-    return LyapunovSpec(algo, mode, signal, build(agent_config), alpha3, _hp("gamma"))
+    horizon = int(agent_config.horizon) if getattr(agent_config, "lyapunov", "") == "horizon" else 0
+    return LyapunovSpec(algo, mode, signal, build(agent_config), alpha3, _hp("gamma"), horizon)

@@ -174,15 +174,14 @@ def horizon_sum_check(
     exact = sum(c[:, k : t_len - n + k] for k in range(n))[full]
     fitted = lyap[:, : t_len - n][full].astype(np.float64)
     c_t, c_tn = c[:, : t_len - n][full], c[:, n:][full]
-    mean_c = float(np.mean(c_t))
-    margin = 1.0 - float(np.mean(c_tn)) / mean_c if mean_c > 0 else None
-    corr = np.corrcoef(fitted, exact)[0, 1] if np.std(fitted) > 0 and np.std(exact) > 0 else None
-    ratio = float(np.mean(fitted)) / float(np.mean(exact)) if np.mean(exact) > 0 else None
+    mean_c, mean_exact = float(np.mean(c_t)), float(np.mean(exact))
+    margin = _f(1.0 - np.mean(c_tn) / mean_c) if mean_c > 0 else None
+    varies = np.std(fitted) > 0 and np.std(exact) > 0
     return {
         "horizon": int(n),
         "samples": int(full.sum()),
-        "fit_corr": _f(corr) if corr is not None else None,
-        "fit_mean_ratio": _f(ratio) if ratio is not None else None,
-        "exact_sum_margin_expectation": _f(margin) if margin is not None else None,
+        "fit_corr": _f(np.corrcoef(fitted, exact)[0, 1]) if varies else None,
+        "fit_mean_ratio": _f(np.mean(fitted) / mean_exact) if mean_exact > 0 else None,
+        "exact_sum_margin_expectation": margin,
         "exact_sum_holds_in_expectation": None if margin is None else bool(margin >= alpha3),
     }
