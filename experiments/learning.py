@@ -171,7 +171,7 @@ def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
             "steps": config["steps"],
             "seeds": config["seeds"],
             "num_envs": config.get("config", {}).get("train", {}).get("num_envs"),
-            "finished": (run_dir / runs.PARAMS).is_file(),
+            "finished": runs.finished(run_dir),
             "versions": config.get("versions", {}),
             "wall_s": walls.get(label),
             "training_s": training_seconds(run_dir),

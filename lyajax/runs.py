@@ -129,6 +129,17 @@ def read_timing(run_dir: str | Path) -> list[dict]:
     return entries if isinstance(entries, list) else []
 
 
+def finished(run_dir: str | Path) -> bool:
+    """Whether the run trained to its end: its final ``params.npz`` is there, or its latest
+    ``timing.json`` entry says so (a directory copied without its weight files, e.g.
+    results fetched from another machine, is still a finished run)."""
+    run_dir = Path(run_dir)
+    if (run_dir / PARAMS).is_file():
+        return True
+    entries = read_timing(run_dir)
+    return bool(entries) and isinstance(entries[-1], dict) and entries[-1].get("finished") is True
+
+
 def _utc_now() -> str:
     import datetime
 

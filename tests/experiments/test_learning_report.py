@@ -80,6 +80,18 @@ def test_budget_object_has_the_thesis_default(tmp_path):
     assert table_row(md, "lsac")[5] == "4.5 ± 1.5"  # returns 3 and 6 at the 4th evaluation
 
 
+def test_a_finished_run_copied_without_its_weights_is_still_finished(tmp_path):
+    # results fetched from another machine without the large .npz files: timing.json decides
+    for label, done in (("ppo", True), ("lsac", False)):
+        run_dir = tmp_path / "r" / label
+        write_run(run_dir, label, None, finished=False, evals=4)
+        runs.record_timing(run_dir, {"compile_s": 1.0, "run_s": 2.0, "finished": done})
+    data, md = report(tmp_path)
+    assert data["runs"]["ppo"]["finished"] and not data["runs"]["lsac"]["finished"]
+    assert table_row(md, "ppo")[4] == "800 / 1000000"
+    assert table_row(md, "lsac")[4] == "800 / 1000000 (stopped early)"
+
+
 def fake_train(finished):
     def train(out, algo, env, sets, steps, seeds, extra=(), sweep=()):
         write_run(out, algo, steps, finished=finished, evals=10 if finished else 3)
