@@ -1,0 +1,252 @@
+"""A list of experiment jobs run within one time budget, with a bundle of their results.
+
+``python -m experiments.batch JOBS --time-limit S [--parallel N] [--bundle OUT.tgz]``
+
+``JOBS`` is a text file, one job per line (``#`` starts a comment):
+
+- ``MODULE [ARGS]``: ``python -m experiments.MODULE --stage train ARGS`` (e.g.
+  ``mdp_cartpole --runs lac-value``);
+- ``train OUT [ARGS]``: ``python -m lyajax train --out OUT ARGS``, or ``--resume OUT`` when
+  ``OUT`` holds a run already;
+- ``certify RUN_DIR [ARGS]`` and ``report MODULE [ARGS]``: run after every training job, one
+  at a time (``report`` is ``--stage report``).
+
+Training jobs run ``--parallel`` at a time (default 1) in file order, each with
+``--time-limit`` set to what is left of the batch's budget less ``--reserve`` (kept for the
+certify and report jobs), so every run stops with a checkpoint before the budget ends; a job
+whose turn comes with less than ``--min-seconds`` left is skipped and recorded as such. Run
+them one at a time unless the jobs are small: on one NVIDIA H200 (2026-12-25), seven
+off-policy CartPole programs of 10 seeds each at once reached about the same total env steps
+per second as two at once (training logs, not a benchmark), so concurrency only spread the
+same throughput over more unfinished runs.
+
+Each job's output goes to ``LOGS/<n>_<name>.log``; ``LOGS/batch.json`` records per job the
+command, exit status, start and wall seconds (rewritten after every job, so a killed batch
+keeps what finished). ``--bundle`` writes a ``.tar.gz`` of the run folders the jobs name
+(``--root`` of a module job, else ``runs/<module>*``; ``OUT`` of train jobs) and the logs, without
+``*.npz`` weight and checkpoint files, which are large: what a report, a plot or the
+RESULTS tables need.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shlex
+import subprocess
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+TRAIN_KINDS = ("module", "train")
+AFTER_KINDS = ("certify", "report")
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One line of a jobs file."""
+
+    line: int
+    kind: str  # module, train, certify or report
+    name: str  # the module, or the run directory
+    args: tuple[str, ...]
+
+    def command(self, time_limit: float | None) -> list[str]:
+        """The command line of this job (``time_limit`` for training jobs)."""
+        py = [sys.executable, "-m"]
+        limit = ["--time-limit", f"{time_limit:.0f}"] if time_limit is not None else []
+        if self.kind == "module":
+            return [*py, f"experiments.{self.name}", "--stage", "train", *self.args, *limit]
+        if self.kind == "report":
+            return [*py, f"experiments.{self.name}", "--stage", "report", *self.args]
+        if self.kind == "certify":
+            return [*py, "lyajax", "certify", self.name, *self.args]
+        resume = (Path(self.name) / "config.json").is_file()
+        start = ["--resume", self.name] if resume else ["--out", self.name, *self.args]
+        return [*py, "lyajax", "train", *start, "--no-progress", *limit]
+
+    def run_dirs(self) -> list[Path]:
+        """The run folders this job writes (for the bundle)."""
+        if self.kind in ("train", "certify"):
+            return [Path(self.name)]
+        if "--root" in self.args:
+            return [Path(self.args[self.args.index("--root") + 1])]
+        return sorted(Path("runs").glob(f"{self.name}*"))  # runs/<name>[_quick|_4x100000..]
+
+    @property
+    def label(self) -> str:
+        return f"{self.line:02d}_{self.kind}_{self.name}".replace("/", "_")
+
+
+def known_modules() -> set[str]:
+    """The experiment modules a job line may name (``experiments/*.py`` that run as a script)."""
+    here = Path(__file__).resolve().parent
+    scripts = {p.stem for p in here.glob("*.py") if '__name__ == "__main__"' in p.read_text()}
+    return scripts - {"batch"}
+
+
+def parse_jobs(text: str) -> list[Job]:
+    """The jobs of a jobs file.
+
+    Raises:
+        ValueError: a line without a target, or naming an unknown module (message names the
+            line).
+    """
+    modules = known_modules()
+    jobs = []
+    for n, raw in enumerate(text.splitlines(), start=1):
+        words = shlex.split(raw, comments=True)
+        if not words:
+            continue
+        head, rest = words[0], tuple(words[1:])
+        if head in ("train", "certify", "report"):
+            if not rest:
+                raise ValueError(f"line {n}: '{head}' needs a target: {raw.strip()!r}")
+            kind, name, args = head, rest[0], rest[1:]
+        else:
+            kind, name, args = "module", head, rest
+        if kind in ("module", "report") and name not in modules:
+            raise ValueError(
+                f"line {n}: unknown experiment module {name!r}; known: {', '.join(sorted(modules))}"
+            )
+        jobs.append(Job(n, kind, name, args))
+    if not jobs:
+        raise ValueError("the jobs file holds no job")
+    return jobs
+
+
+def write_record(logs: Path, record: dict) -> None:
+    """``batch.json``, replaced whole after every job."""
+    tmp = logs / "batch.json.tmp"
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(logs / "batch.json")
+
+
+def bundle(path: Path, jobs: list[Job], logs: Path) -> list[str]:
+    """A ``.tar.gz`` of the jobs' run folders and the logs, ``*.npz`` left out."""
+    folders = sorted({d for j in jobs for d in j.run_dirs() if d.is_dir()} | {logs})
+    with tarfile.open(path, "w:gz") as tar:
+        for folder in folders:
+            tar.add(folder, filter=lambda t: None if t.name.endswith(".npz") else t)
+    return [str(f) for f in folders]
+
+
+class Runner:
+    """Starts the jobs, keeps the budget, writes the record."""
+
+    def __init__(self, args: argparse.Namespace, jobs: list[Job]):
+        self.args, self.jobs = args, jobs
+        self.t0 = time.monotonic()
+        self.logs = Path(args.logs)
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.record = {
+            "time_limit_s": args.time_limit,
+            "parallel": args.parallel,
+            "jobs": [],
+        }
+
+    def left(self) -> float:
+        return self.args.time_limit - (time.monotonic() - self.t0)
+
+    def start(self, job: Job, limit: float | None) -> tuple[subprocess.Popen, dict]:
+        cmd = job.command(limit)
+        env = dict(os.environ)
+        if self.args.parallel > 1 and job.kind in TRAIN_KINDS:
+            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / self.args.parallel:.2f}")
+        log = open(self.logs / f"{job.label}.log", "w")  # noqa: SIM115 (closed in finish)
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        entry = {"line": job.line, "command": shlex.join(["python", *cmd[1:]]), "log": log.name}
+        entry |= {"start_s": round(time.monotonic() - self.t0, 1), "rc": None, "_log": log}
+        return proc, entry
+
+    def finish(self, proc: subprocess.Popen, entry: dict) -> None:
+        entry["rc"] = proc.wait()
+        entry.pop("_log").close()
+        entry["wall_s"] = round(time.monotonic() - self.t0 - entry["start_s"], 1)
+        self.record["jobs"].append(entry)
+        write_record(self.logs, self.record)
+        print(f"[{entry['wall_s']:7.1f} s] rc {entry['rc']}: {entry['command']}", flush=True)
+
+    def skip(self, job: Job) -> None:
+        self.record["jobs"].append({"line": job.line, "skipped": "too little time left"})
+        write_record(self.logs, self.record)
+        print(f"skipped (too little time left): line {job.line}", flush=True)
+
+    def run_training(self) -> None:
+        queue = [j for j in self.jobs if j.kind in TRAIN_KINDS]
+        running: list[tuple[subprocess.Popen, dict]] = []
+        while queue or running:
+            while queue and len(running) < self.args.parallel:
+                job = queue.pop(0)
+                limit = self.left() - self.args.reserve
+                if limit < self.args.min_seconds:
+                    self.skip(job)
+                    continue
+                running.append(self.start(job, limit))
+            if running:
+                done = [r for r in running if r[0].poll() is not None]
+                for r in done:
+                    running.remove(r)
+                    self.finish(*r)
+                if not done:
+                    time.sleep(1.0)
+
+    def run_after(self) -> None:
+        for job in (j for j in self.jobs if j.kind in AFTER_KINDS):
+            if self.left() < 1:
+                self.skip(job)
+                continue
+            self.finish(*self.start(job, None))
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.batch",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Job lines: MODULE [ARGS] | train OUT [ARGS] | certify RUN_DIR [ARGS] | "
+        "report MODULE [ARGS]",
+    )
+    p.add_argument("jobs", type=Path, help="the jobs file")
+    p.add_argument("--time-limit", type=float, required=True, metavar="S", help="whole budget")
+    p.add_argument("--parallel", type=int, default=1, help="training jobs at once (default 1)")
+    p.add_argument(
+        "--reserve", type=float, default=60.0, metavar="S", help="kept for certify/report jobs"
+    )
+    p.add_argument(
+        "--min-seconds",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="skip a training job with less time than this left",
+    )
+    p.add_argument("--logs", default="runs/batch-logs", help="folder of the logs and batch.json")
+    p.add_argument("--bundle", type=Path, help="write the results (no .npz) to this .tar.gz")
+    return p
+
+
+def main(argv=None) -> int:
+    p = parser()
+    args = p.parse_args(argv)
+    if args.time_limit <= 0 or args.parallel < 1 or args.reserve < 0:
+        p.error("--time-limit must be > 0, --parallel >= 1 and --reserve >= 0")
+    try:
+        jobs = parse_jobs(args.jobs.read_text())
+    except (OSError, ValueError) as err:
+        p.error(f"{args.jobs}: {err}")
+    runner = Runner(args, jobs)
+    runner.run_training()
+    runner.run_after()
+    if args.bundle:
+        runner.record["bundle"] = {"path": str(args.bundle)}
+        runner.record["bundle"]["folders"] = bundle(args.bundle, jobs, runner.logs)
+        write_record(runner.logs, runner.record)
+    failed = [j for j in runner.record["jobs"] if j.get("rc") not in (0, None)]
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

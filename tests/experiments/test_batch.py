@@ -1,0 +1,112 @@
+"""``python -m experiments.batch``: the jobs file, the time budget, the record and the bundle."""
+
+from __future__ import annotations
+
+import json
+import tarfile
+
+import pytest
+
+from experiments import batch
+
+
+def test_jobs_file_lines_become_jobs_of_four_kinds():
+    text = """
+    # a comment, then a blank line
+
+    mdp_cartpole --runs lac-value   # trailing comment
+    train runs/cli/a --algo lac --env cartpole-cost
+    certify runs/mdp_cartpole/lac-value --slice 0,1
+    report mdp_cartpole --runs lac-value
+    """
+    jobs = batch.parse_jobs(text)
+    assert [(j.line, j.kind, j.name) for j in jobs] == [
+        (4, "module", "mdp_cartpole"),
+        (5, "train", "runs/cli/a"),
+        (6, "certify", "runs/mdp_cartpole/lac-value"),
+        (7, "report", "mdp_cartpole"),
+    ]
+    assert jobs[0].args == ("--runs", "lac-value")
+    assert jobs[2].args == ("--slice", "0,1")
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("mdp_cartpol --runs x", ["line 1", "unknown experiment module 'mdp_cartpol'"]),
+        ("\n\ncertify", ["line 3", "'certify' needs a target"]),
+        ("report nope", ["line 1", "unknown experiment module 'nope'"]),
+        ("# nothing\n", ["no job"]),
+    ],
+)
+def test_bad_jobs_files_are_refused_with_the_line(text, words):
+    with pytest.raises(ValueError) as err:
+        batch.parse_jobs(text)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_known_modules_are_the_experiment_scripts():
+    mods = batch.known_modules()
+    assert {"mdp_cartpole", "cmdp_ant", "table_5_4", "pong_safe"} <= mods
+    assert not mods & {"batch", "harness", "catalog", "learning", "tables"}
+
+
+def test_commands_get_the_time_limit_and_a_train_job_resumes_an_existing_run(tmp_path):
+    (module,) = batch.parse_jobs("cmdp_cartpole --runs lsac --seeds 0-1")
+    cmd = module.command(123.4)
+    assert cmd[1:4] == ["-m", "experiments.cmdp_cartpole", "--stage"]
+    assert cmd[-2:] == ["--time-limit", "123"]
+    out = tmp_path / "run"
+    (train,) = batch.parse_jobs(f"train {out} --algo lac --env cartpole-cost")
+    assert train.command(50)[3:7] == ["train", "--out", str(out), "--algo"]
+    out.mkdir()
+    (out / "config.json").write_text("{}")
+    assert train.command(50)[3:6] == ["train", "--resume", str(out)]
+    assert "--algo" not in train.command(50)  # the run keeps its own settings
+    (report,) = batch.parse_jobs("report mdp_cartpole --runs sac")
+    assert "--time-limit" not in report.command(None)
+
+
+def test_the_bundle_leaves_out_weight_files(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "runs" / "mdp_cartpole" / "sac"
+    run.mkdir(parents=True)
+    for name in ("metrics.csv", "config.json", "params.npz", "checkpoint.npz"):
+        (run / name).write_text(name)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "batch.json").write_text("{}")
+    jobs = batch.parse_jobs("mdp_cartpole --runs sac")
+    folders = batch.bundle(tmp_path / "b.tgz", jobs, logs)
+    assert sorted(folders) == sorted([str(logs), "runs/mdp_cartpole"])
+    with tarfile.open(tmp_path / "b.tgz") as tar:
+        names = tar.getnames()
+    assert "runs/mdp_cartpole/sac/metrics.csv" in names
+    assert not [n for n in names if n.endswith(".npz")]
+
+
+def test_a_job_without_time_is_skipped_and_a_failing_job_is_recorded(tmp_path):
+    jobs = tmp_path / "jobs.txt"
+    missing = tmp_path / "no_such_run"
+    jobs.write_text(f"train {tmp_path / 'r'} --algo lac --env cartpole-cost\ncertify {missing}\n")
+    logs = tmp_path / "logs"
+    argv = [str(jobs), "--time-limit", "30", "--min-seconds", "60", "--logs", str(logs)]
+    assert batch.main(argv) == 1  # the certify job fails: no such run directory
+    record = json.loads((logs / "batch.json").read_text())
+    skipped, certify = record["jobs"]
+    assert skipped == {"line": 1, "skipped": "too little time left"}
+    assert not (tmp_path / "r").exists()
+    assert certify["rc"] == 2 and "lyajax certify" in certify["command"]
+    assert "no_such_run" in open(certify["log"]).read()  # the job's own error message
+
+
+def test_bad_budget_options_are_refused(tmp_path, capsys):
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("mdp_cartpole\n")
+    with pytest.raises(SystemExit):
+        batch.main([str(jobs), "--time-limit", "0"])
+    assert "--time-limit must be > 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        batch.main([str(tmp_path / "none.txt"), "--time-limit", "10"])
+    assert "none.txt" in capsys.readouterr().err
