@@ -66,6 +66,8 @@ class Env(Protocol):
     Optional attribute: ``costly_reset`` (default False) -- True where ``reset`` is expensive
     (a physics forward pass: the MJX tasks, brax envs); training loops may then draw reset
     states once per iteration instead of on every step (``lyajax.rollout.reset_per_step``).
+    Optional attribute: ``map_dims`` -- the two observation dims a 2-D state map shows by
+    default (``lyajax certify``'s residual map; absent: the first two).
     """
 
     name: str

@@ -110,6 +110,7 @@ class CartPole:
         obs_size: 4.
         action_size: 1 (force, policy units in [-1, 1]).
         max_steps: default episode length of the TimeLimit (250, see module docstring).
+        map_dims: the observation dims of a default 2-D state map (``lyajax certify``).
     """
 
     name: str = "cartpole-cost"
@@ -138,6 +139,12 @@ class CartPole:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"CartPole: variant must be one of {VARIANTS}, got {self.variant!r}")
+
+    @property
+    def map_dims(self) -> tuple[int, int]:
+        """The two observation dims a 2-D state map of this env shows by default: (x, ẋ),
+        the constrained coordinate, on the safety variants; (θ, θ̇), the balance, else."""
+        return (0, 1) if self.variant in ("safe", "safe-eq52") else (2, 3)
 
     @property
     def observation_space(self) -> Box:

@@ -22,9 +22,11 @@ from lyajax.certify import samples, search, stats
 from lyajax.certify.spec import LyapunovSpec, check_supported, lyapunov_spec
 
 
-def default_slice(obs_size: int) -> tuple[int, int]:
-    """CartPole-like ``[x, x_dot, theta, theta_dot]``: (theta, theta_dot); else the first two."""
-    return (2, 3) if obs_size >= 4 else (0, 1)
+def default_slice(env: Any) -> tuple[int, int]:
+    """The env's ``map_dims`` where it has them (CartPole: θ, θ̇; CartPole-Safe: x, ẋ, the
+    constrained coordinate), else the first two observation dims."""
+    dims = getattr(env, "map_dims", None)
+    return tuple(dims) if dims is not None else (0, 1)
 
 
 class Subject(NamedTuple):
@@ -165,7 +167,7 @@ def _check_options(env, params, env_name, episodes, eta, adversarial, sizes, sli
     for name, v in zip(("starts", "search_steps", "grid"), sizes, strict=True):
         if v < 1:
             raise ValueError(f"{name} = {v}: must be >= 1")
-    dims = tuple(slice_dims or default_slice(env.obs_size))
+    dims = tuple(slice_dims or default_slice(env))
     if not all(0 <= d < env.obs_size for d in dims) or dims[0] == dims[1]:
         raise ValueError(f"--slice {dims}: two different dims in [0, {env.obs_size})")
     shape = jax.eval_shape(lambda k: env.reset(k, params), jax.random.key(0))

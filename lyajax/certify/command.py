@@ -148,7 +148,9 @@ def register(sub: Any) -> None:
     c.add_argument("--starts", type=int, default=64, help="search start points per seed")
     c.add_argument("--search-steps", type=int, default=100, help="gradient steps per start")
     c.add_argument(
-        "--slice", help="two obs dims of the residual map (default 2,3: theta, theta_dot)"
+        "--slice",
+        help="two obs dims of the residual map (default: the env's map_dims, CartPole "
+        "theta,theta_dot = 2,3 and CartPole-Safe x,x_dot = 0,1; else 0,1)",
     )
     cli_options.add_output(c, "certify", "certificate", "default certificate")
     c.set_defaults(fn=cmd_certify)

@@ -158,3 +158,16 @@ def test_env_without_observable_state_is_refused_before_rollouts():
         certify_policy(Hidden(), (), act, {"h": jnp.zeros(1)}, [0], SPEC, env_name="hidden")
     with pytest.raises(ValueError, match="--episodes 0: must be >= 1"):
         certify_policy(Linear(), (), act, {"h": jnp.zeros(1)}, [0], SPEC, episodes=0)
+
+
+@pytest.mark.parametrize(
+    "name, dims",
+    [("cartpole-cost", (2, 3)), ("cartpole-safe", (0, 1)), ("point-circle", (0, 1))],
+)
+def test_default_slice_is_the_envs_map_dims(name, dims):
+    # CartPole-Safe's UUB map shows the constrained x, x_dot, not the balance angle
+    import envs_jax
+    from lyajax.certify.certificate import default_slice
+
+    env, _ = envs_jax.make(name)
+    assert default_slice(env) == dims
