@@ -4,15 +4,28 @@
 small networks, one seed) and returns every leaf of the final agent state and every
 metric, keyed by its ``jax.tree_util.keystr`` path. ``test_reference_outputs.py``
 compares them bit for bit with ``data/reference_<algo>.npz``, so a refactor that is meant
-to change no number is checked to change none. Regenerate (only when a change of numbers
-is intended, and say so in the commit) with::
+to change no number is checked to change none.
 
-    .venv/bin/python -m tests.lyajax.reference_runs
+XLA:CPU picks its kernels by the host CPU's vector units, so another CPU model rounds
+differently in the last bits. The files in ``data/`` were recorded on the first 2-core dev
+box (jax 0.10.2, 2026-12-16); a machine of another kind keeps its own bit-for-bit set in
+``data/<machine_tag()>/`` (CPU model, widest vector unit, jax version). Where a machine has
+no set of its own, the update outputs are compared with ``data/`` within
+:data:`FOREIGN_RTOL` of each array's scale, and the training runs (whose few hundred steps
+amplify last-bit differences) are skipped. Regenerate (only when a change of numbers is
+intended, and say so in the commit; every recorded machine's set must then be redone on
+that machine) with::
+
+    .venv/bin/python -m tests.lyajax.reference_runs            # data/
+    .venv/bin/python -m tests.lyajax.reference_runs --machine  # data/<machine_tag()>/
 """
 
 from __future__ import annotations
 
 import dataclasses
+import platform
+import re
+import sys
 from pathlib import Path
 
 import jax
@@ -128,14 +141,56 @@ def run_update(algo: str, flatten: bool = True):
     return _flat(state, "state") | _flat(metrics, "metrics") if flatten else (state, metrics)
 
 
-def path(algo: str, kind: str = "train") -> Path:
-    return DATA / f"reference_{kind}_{algo}.npz"
+#: Relative tolerance (of each array's largest magnitude) of the update outputs on a
+#: machine without its own references. One update on another CPU (an AVX-512 AMD EPYC
+#: against the first dev box, jax 0.10.2) moved LAC, LSAC and LPPO arrays by < 3e-5 of
+#: their scale and LCPO's policy by up to 3e-3 (its conjugate-gradient step amplifies).
+FOREIGN_RTOL = 1e-2
+
+#: Updates that take a discrete decision, so that another CPU's last bits can change the
+#: result by more than any tolerance: skipped on a machine without its own references.
+FOREIGN_DISCRETE = {
+    "cpo": "its backtracking line search took another step on another CPU (step fraction "
+    "0.41 on the first dev box, 0.18 on an AVX-512 AMD EPYC, jax 0.10.2): no tolerance "
+    "compares the two",
+}
+
+
+def _cpu_model() -> str:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or platform.machine()
+    found = re.search(r"^model name\s*:\s*(.+)$", text, re.M)
+    flags = re.search(r"^flags\s*:\s*(.+)$", text, re.M)
+    have = set(flags.group(1).split()) if flags else set()
+    vector = next((f for f in ("avx512f", "avx2", "avx") if f in have), "novec")
+    return f"{found.group(1) if found else platform.machine()} {vector}"
+
+
+def machine_tag() -> str:
+    """This machine's reference-set name: CPU model, widest vector unit, jax version."""
+    raw = f"{_cpu_model()} jax{jax.__version__}"
+    return re.sub(r"[^a-z0-9.]+", "-", raw.lower()).strip("-")
+
+
+def path(algo: str, kind: str = "train", tag: str | None = None) -> Path:
+    """The reference file of ``algo``; ``tag``: a machine's own set (``data/<tag>/``)."""
+    return (DATA / tag if tag else DATA) / f"reference_{kind}_{algo}.npz"
+
+
+def reference(algo: str, kind: str) -> tuple[Path, bool]:
+    """``(file, exact)``: this machine's own set (bit for bit) if it has one, else ``data/``
+    (``exact`` False: compare within :data:`FOREIGN_RTOL`)."""
+    own = path(algo, kind, machine_tag())
+    return (own, True) if own.is_file() else (path(algo, kind), False)
 
 
 if __name__ == "__main__":
-    DATA.mkdir(exist_ok=True)
+    tag = machine_tag() if "--machine" in sys.argv[1:] else None
+    (DATA / tag if tag else DATA).mkdir(exist_ok=True)
     for name in ALGOS:
         for kind, fn in (("update", run_update), ("train", run)):
             arrays = fn(name)
-            np.savez_compressed(path(name, kind), **arrays)
-            print(kind, name, len(arrays), "arrays")
+            np.savez_compressed(path(name, kind, tag), **arrays)
+            print(kind, name, len(arrays), "arrays", "->", path(name, kind, tag))

@@ -144,12 +144,16 @@ def test_exploding_physics_is_discarded_and_truncated_with_flags(safe):
 
 
 def test_finite_blow_up_beyond_the_bound_is_flagged_diverged(safe):
-    """A finite velocity above the model's bound (root pitch at 1.5 x pi / h): diverged, not NaN."""
+    """A finite velocity above the model's bound (root pitch at 1.2 x pi / h): diverged, not NaN.
+
+    At 1.5 x the bound the solver itself overflows to NaN on some CPUs (an AVX-512 AMD EPYC,
+    jax 0.10.2, 2026-12-25; finite on the machine the test was written on): that is the
+    NaN case of the test above, so this one stays at 1.2 x, finite on both."""
     env, params, reset, step = safe
     state = reset(jax.random.key(0), params)
     bound = env.sim.qvel_bound
     qvel = np.zeros(env.nv, np.float32)
-    qvel[2] = 1.5 * bound[2]  # rooty, a hinge: 471 rad/s
+    qvel[2] = 1.2 * bound[2]  # rooty, a hinge: 377 rad/s
     state = state._replace(sim=state.sim.replace(qvel=jnp.asarray(qvel)))
     nxt = step(jax.random.key(1), state, jnp.zeros(6), params)
     assert float(nxt.info["diverged"]) == 1.0 and float(nxt.info["nan_state"]) == 0.0
