@@ -94,13 +94,26 @@ def columns(metrics: tuple) -> list[str]:
     return [*head, *finals, *late, "train s"]
 
 
+def runs_by_device(data: dict) -> dict[str, list[str]]:
+    """Run labels by the device their config names (``unknown`` where none)."""
+    out: dict[str, list[str]] = {}
+    for label, run in data["runs"].items():
+        out.setdefault(str(run.get("versions", {}).get("device", "unknown")), []).append(label)
+    return dict(sorted(out.items()))
+
+
 def notes(data: dict) -> list[str]:
     """Budget reasons and how to read the numbers."""
     out = ["mean ± sd: over seeds (sd with ddof 0) at the last evaluation."]
+    by_device = runs_by_device(data)
+    where = "the device of the header" if len(by_device) < 2 else "the run's device (below)"
     out.append(
         "train s: compile + run seconds summed over the run's training invocations "
-        "(its timing.json), on the device of the header."
+        f"(its timing.json), on {where}."
     )
+    if len(by_device) > 1:
+        cells = [f"{', '.join(labels)} on {device}" for device, labels in by_device.items()]
+        out.append("devices: " + "; ".join(cells))
     if any("sweep_point" in run for run in data["runs"].values()):
         out.append("train s of a grid point: the whole swept program.")
     if any(train_seconds(run) is None for run in data["runs"].values()):

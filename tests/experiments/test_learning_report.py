@@ -92,6 +92,21 @@ def test_a_finished_run_copied_without_its_weights_is_still_finished(tmp_path):
     assert table_row(md, "lsac")[4] == "800 / 1000000 (stopped early)"
 
 
+def test_runs_from_two_devices_are_named_with_their_device(tmp_path):
+    write_run(tmp_path / "r" / "ppo", "ppo", None)
+    write_run(tmp_path / "r" / "lsac", "lsac", None)
+    config = json.loads((tmp_path / "r" / "lsac" / runs.CONFIG).read_text())
+    config["versions"] = VERSIONS | {"device": "cpu:cpu"}
+    runs.write_json(tmp_path / "r" / "lsac" / runs.CONFIG, config)
+    _, md = report(tmp_path)
+    assert "device cpu:cpu, gpu:NVIDIA H100 80GB HBM3;" in md
+    assert "- devices: lsac on cpu:cpu; ppo on gpu:NVIDIA H100 80GB HBM3" in md
+    assert "on the run's device (below)" in md
+    write_run(tmp_path / "r" / "lsac", "lsac", None)  # back to one device: no such note
+    _, md = report(tmp_path)
+    assert "- devices:" not in md and "on the device of the header" in md
+
+
 def fake_train(finished):
     def train(out, algo, env, sets, steps, seeds, extra=(), sweep=()):
         write_run(out, algo, steps, finished=finished, evals=10 if finished else 3)
