@@ -23,9 +23,9 @@ same throughput over more unfinished runs.
 Each job's output goes to ``LOGS/<n>_<name>.log``; ``LOGS/batch.json`` records per job the
 command, exit status, start and wall seconds (rewritten after every job, so a killed batch
 keeps what finished). ``--bundle`` writes a ``.tar.gz`` of the run folders the jobs name
-(``--root`` of a module job, else ``runs/<module>*``; ``OUT`` of train jobs) and the logs, without
-``*.npz`` weight and checkpoint files, which are large: what a report, a plot or the
-RESULTS tables need.
+(``--root`` of a module job, else ``runs/<module>`` and ``runs/<module>_*``; ``OUT`` of
+train jobs) and the logs, without the ``*.npz`` weight and checkpoint files, which are
+large: what a report, a plot or the RESULTS tables need.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class Job:
             return [Path(self.name)]
         if "--root" in self.args:
             return [Path(self.args[self.args.index("--root") + 1])]
-        return sorted(Path("runs").glob(f"{self.name}*"))  # runs/<name>[_quick|_4x100000..]
+        found = Path("runs").glob(f"{self.name}*")  # runs/<name>[_quick|_4x100000|...]
+        return sorted(p for p in found if p.name == self.name or p.name.startswith(f"{self.name}_"))
 
     @property
     def label(self) -> str:

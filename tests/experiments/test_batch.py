@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tarfile
+from pathlib import Path
 
 import pytest
 
@@ -72,6 +73,8 @@ def test_the_bundle_leaves_out_weight_files(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     run = tmp_path / "runs" / "mdp_cartpole" / "sac"
     run.mkdir(parents=True)
+    (tmp_path / "runs" / "mdp_car" / "sac").mkdir(parents=True)  # another module's prefix
+    (tmp_path / "runs" / "mdp_car_4x100000").mkdir()
     for name in ("metrics.csv", "config.json", "params.npz", "checkpoint.npz"):
         (run / name).write_text(name)
     logs = tmp_path / "logs"
@@ -84,6 +87,8 @@ def test_the_bundle_leaves_out_weight_files(tmp_path, monkeypatch):
         names = tar.getnames()
     assert "runs/mdp_cartpole/sac/metrics.csv" in names
     assert not [n for n in names if n.endswith(".npz")]
+    (car,) = batch.parse_jobs("mdp_car --seeds 0-3")
+    assert car.run_dirs() == [Path("runs/mdp_car"), Path("runs/mdp_car_4x100000")]
 
 
 def test_a_job_without_time_is_skipped_and_a_failing_job_is_recorded(tmp_path):
