@@ -5,7 +5,8 @@
 ``JOBS`` is a text file, one job per line (``#`` starts a comment):
 
 - ``MODULE [ARGS]``: ``python -m experiments.MODULE --stage train ARGS`` (e.g.
-  ``mdp_cartpole --runs lac-value``);
+  ``mdp_cartpole --runs lac-value``), for the learning-curve modules (the figure modules,
+  ``pong_safe``, ``parallel_envs``);
 - ``train OUT [ARGS]``: ``python -m lyajax train --out OUT ARGS``, or ``--resume OUT`` when
   ``OUT`` holds a run already;
 - ``certify RUN_DIR [ARGS]`` and ``report MODULE [ARGS]``: run after every training job, one
@@ -20,7 +21,8 @@ off-policy CartPole programs of 10 seeds each at once reached about the same tot
 per second as two at once (training logs, not a benchmark), so concurrency only spread the
 same throughput over more unfinished runs.
 
-Each job's output goes to ``LOGS/<n>_<name>.log``; ``LOGS/batch.json`` records per job the
+``experiments/jobs/classic.txt`` and ``mujoco.txt`` list every figure module at its thesis
+budget. Each job's output goes to ``LOGS/<n>_<name>.log``; ``LOGS/batch.json`` records per job the
 command, exit status, start and wall seconds (rewritten after every job, so a killed batch
 keeps what finished). ``--bundle`` writes a ``.tar.gz`` of the run folders the jobs name
 (``--root`` of a module job, else ``runs/<module>`` and ``runs/<module>_*``; ``OUT`` of
@@ -83,10 +85,15 @@ class Job:
 
 
 def known_modules() -> set[str]:
-    """The experiment modules a job line may name (``experiments/*.py`` that run as a script)."""
+    """The experiment modules a job line may name: the learning-curve modules, whose command
+    line (:mod:`experiments.learning`) has the ``--stage`` and ``--time-limit`` a job uses."""
     here = Path(__file__).resolve().parent
-    scripts = {p.stem for p in here.glob("*.py") if '__name__ == "__main__"' in p.read_text()}
-    return scripts - {"batch"}
+    marks = ("from experiments.learning import main", "learning.main(")
+    return {
+        p.stem
+        for p in here.glob("*.py")
+        if '__name__ == "__main__"' in (text := p.read_text()) and any(m in text for m in marks)
+    } - {"batch"}
 
 
 def parse_jobs(text: str) -> list[Job]:

@@ -47,10 +47,19 @@ def test_bad_jobs_files_are_refused_with_the_line(text, words):
         assert w in str(err.value)
 
 
-def test_known_modules_are_the_experiment_scripts():
+def test_known_modules_are_the_learning_curve_scripts():
     mods = batch.known_modules()
-    assert {"mdp_cartpole", "cmdp_ant", "table_5_4", "pong_safe"} <= mods
-    assert not mods & {"batch", "harness", "catalog", "learning", "tables"}
+    assert {"mdp_cartpole", "cmdp_ant", "cpo_halfcheetah", "pong_safe", "parallel_envs"} <= mods
+    # no --stage train / --time-limit there, or not a script at all
+    assert not mods & {"table_5_4", "crm_cost", "batch", "harness", "catalog", "learning"}
+
+
+@pytest.mark.parametrize("name", ["classic.txt", "mujoco.txt"])
+def test_the_shipped_jobs_files_parse(name):
+    path = Path(batch.__file__).parent / "jobs" / name
+    jobs = batch.parse_jobs(path.read_text())
+    modules = {j.name for j in jobs if j.kind == "module"}
+    assert {j.name for j in jobs if j.kind == "report"} <= modules
 
 
 def test_commands_get_the_time_limit_and_a_train_job_resumes_an_existing_run(tmp_path):
