@@ -9,10 +9,16 @@
   ``pong_safe``, ``parallel_envs``);
 - ``train OUT [ARGS]``: ``python -m lyajax train --out OUT ARGS``, or ``--resume OUT`` when
   ``OUT`` holds a run already;
+- ``run MODULE [ARGS]``: ``python -m experiments.MODULE ARGS`` for the other experiment
+  scripts (``crm_cost``, ``reduction``, ``table_5_4``), which have no ``--time-limit`` and no
+  checkpoint: it runs in turn with the training jobs, is started only with at least
+  ``--min-seconds`` left, and is stopped (recorded ``"stopped": "time limit"``) if it still
+  runs when the training share of the budget ends, so put it where a whole run fits;
 - ``certify RUN_DIR [ARGS]`` and ``report MODULE [ARGS]``: run after every training job, one
   at a time (``report`` is ``--stage report``).
 
-Training jobs run ``--parallel`` at a time (default 1) in file order, each with
+Training jobs run ``--parallel`` at a time (default 1, or one per card of ``--gpus``) in
+file order, each with
 ``--time-limit`` set to what is left of the batch's budget less ``--reserve`` (kept for the
 certify and report jobs), so every run stops with a checkpoint before the budget ends; a job
 whose turn comes with less than ``--min-seconds`` left is skipped and recorded as such. Run
@@ -21,13 +27,18 @@ off-policy CartPole programs of 10 seeds each at once reached about the same tot
 per second as two at once (training logs, not a benchmark), so concurrency only spread the
 same throughput over more unfinished runs.
 
+On a machine of several GPUs, ``--gpus 0-7`` (or ``0,1``) gives every training job a card of
+its own (``CUDA_VISIBLE_DEVICES``), taken when it starts and handed on when it ends; without
+it all jobs share what the machine shows them.
+
 ``experiments/jobs/classic.txt`` and ``mujoco.txt`` list every figure module at its thesis
 budget. Each job's output goes to ``LOGS/<n>_<name>.log``; ``LOGS/batch.json`` records per job the
 command, exit status, start and wall seconds (rewritten after every job, so a killed batch
 keeps what finished). ``--bundle`` writes a ``.tar.gz`` of the run folders the jobs name
 (``--root`` of a module job, else ``runs/<module>`` and ``runs/<module>_*``; ``OUT`` of
-train jobs) and the logs, without the ``*.npz`` weight and checkpoint files, which are
-large: what a report, a plot or the RESULTS tables need.
+train jobs), the files under ``experiments/results`` that the batch wrote (a ``run`` job's
+results, the reports) and the logs, without the ``*.npz`` weight and checkpoint files,
+which are large: what a report, a plot or the RESULTS tables need.
 """
 
 from __future__ import annotations
@@ -43,7 +54,8 @@ import tarfile
 import time
 from pathlib import Path
 
-TRAIN_KINDS = ("module", "train")
+TRAIN_KINDS = ("module", "train", "run")
+RESULTS = Path("experiments/results")
 AFTER_KINDS = ("certify", "report")
 
 
@@ -52,7 +64,7 @@ class Job:
     """One line of a jobs file."""
 
     line: int
-    kind: str  # module, train, certify or report
+    kind: str  # module, train, run, certify or report
     name: str  # the module, or the run directory
     args: tuple[str, ...]
 
@@ -62,6 +74,8 @@ class Job:
         limit = ["--time-limit", f"{time_limit:.0f}"] if time_limit is not None else []
         if self.kind == "module":
             return [*py, f"experiments.{self.name}", "--stage", "train", *self.args, *limit]
+        if self.kind == "run":
+            return [*py, f"experiments.{self.name}", *self.args]
         if self.kind == "report":
             return [*py, f"experiments.{self.name}", "--stage", "report", *self.args]
         if self.kind == "certify":
@@ -74,6 +88,8 @@ class Job:
         """The run folders this job writes (for the bundle)."""
         if self.kind in ("train", "certify"):
             return [Path(self.name)]
+        if self.kind == "run":
+            return []  # its files are in experiments/results
         if "--root" in self.args:
             return [Path(self.args[self.args.index("--root") + 1])]
         found = Path("runs").glob(f"{self.name}*")  # runs/<name>[_quick|_4x100000|...]
@@ -96,6 +112,13 @@ def known_modules() -> set[str]:
     } - {"batch"}
 
 
+def script_modules() -> set[str]:
+    """The experiment modules a ``run`` line may name: every script of ``experiments/``."""
+    here = Path(__file__).resolve().parent
+    scripts = {p.stem for p in here.glob("*.py") if '__name__ == "__main__"' in p.read_text()}
+    return scripts - {"batch"}
+
+
 def parse_jobs(text: str) -> list[Job]:
     """The jobs of a jobs file.
 
@@ -103,14 +126,14 @@ def parse_jobs(text: str) -> list[Job]:
         ValueError: a line without a target, or naming an unknown module (message names the
             line).
     """
-    modules = known_modules()
+    modules, scripts = known_modules(), script_modules()
     jobs = []
     for n, raw in enumerate(text.splitlines(), start=1):
         words = shlex.split(raw, comments=True)
         if not words:
             continue
         head, rest = words[0], tuple(words[1:])
-        if head in ("train", "certify", "report"):
+        if head in ("train", "run", "certify", "report"):
             if not rest:
                 raise ValueError(f"line {n}: '{head}' needs a target: {raw.strip()!r}")
             kind, name, args = head, rest[0], rest[1:]
@@ -119,6 +142,10 @@ def parse_jobs(text: str) -> list[Job]:
         if kind in ("module", "report") and name not in modules:
             raise ValueError(
                 f"line {n}: unknown experiment module {name!r}; known: {', '.join(sorted(modules))}"
+            )
+        if kind == "run" and name not in scripts:
+            raise ValueError(
+                f"line {n}: unknown experiment script {name!r}; known: {', '.join(sorted(scripts))}"
             )
         jobs.append(Job(n, kind, name, args))
     if not jobs:
@@ -133,13 +160,25 @@ def write_record(logs: Path, record: dict) -> None:
     tmp.replace(logs / "batch.json")
 
 
-def bundle(path: Path, jobs: list[Job], logs: Path) -> list[str]:
-    """A ``.tar.gz`` of the jobs' run folders and the logs, ``*.npz`` left out."""
+def written_results(since: float) -> list[Path]:
+    """The files under ``experiments/results`` modified at or after ``since`` (epoch s)."""
+    if not RESULTS.is_dir():
+        return []
+    return sorted(p for p in RESULTS.rglob("*") if p.is_file() and p.stat().st_mtime >= since)
+
+
+def bundle(path: Path, jobs: list[Job], logs: Path, since: float | None = None) -> list[str]:
+    """A ``.tar.gz`` of the jobs' run folders, the logs and (with ``since``, epoch seconds)
+    the results files written since then; ``*.npz`` left out. Returns what it holds."""
     folders = sorted({d for j in jobs for d in j.run_dirs() if d.is_dir()} | {logs})
+    files = [] if since is None else written_results(since)
     with tarfile.open(path, "w:gz") as tar:
         for folder in folders:
             tar.add(folder, filter=lambda t: None if t.name.endswith(".npz") else t)
-    return [str(f) for f in folders]
+        for f in files:
+            if not f.name.endswith(".npz"):
+                tar.add(f)
+    return [str(f) for f in folders] + [str(f) for f in files if not f.name.endswith(".npz")]
 
 
 class Runner:
@@ -148,31 +187,52 @@ class Runner:
     def __init__(self, args: argparse.Namespace, jobs: list[Job]):
         self.args, self.jobs = args, jobs
         self.t0 = time.monotonic()
+        self.started = time.time()
         self.logs = Path(args.logs)
         self.logs.mkdir(parents=True, exist_ok=True)
         self.record = {
             "time_limit_s": args.time_limit,
             "parallel": args.parallel,
+            "gpus": args.gpus,
             "jobs": [],
         }
 
     def left(self) -> float:
         return self.args.time_limit - (time.monotonic() - self.t0)
 
-    def start(self, job: Job, limit: float | None) -> tuple[subprocess.Popen, dict]:
+    def start(
+        self, job: Job, limit: float | None, gpu: str | None = None
+    ) -> tuple[subprocess.Popen, dict]:
         cmd = job.command(limit)
         env = dict(os.environ)
-        if self.args.parallel > 1 and job.kind in TRAIN_KINDS:
+        if gpu is not None:
+            env["CUDA_VISIBLE_DEVICES"] = gpu
+        elif self.args.parallel > 1 and job.kind in TRAIN_KINDS:  # jobs share the card(s)
             env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / self.args.parallel:.2f}")
         log = open(self.logs / f"{job.label}.log", "w")  # noqa: SIM115 (closed in finish)
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
         entry = {"line": job.line, "command": shlex.join(["python", *cmd[1:]]), "log": log.name}
         entry |= {"start_s": round(time.monotonic() - self.t0, 1), "rc": None, "_log": log}
+        if gpu is not None:
+            entry["gpu"] = gpu
+        if job.kind == "run" and limit is not None:  # no --time-limit of its own
+            entry["_deadline"] = time.monotonic() + limit
         return proc, entry
+
+    def stop_if_late(self, proc: subprocess.Popen, entry: dict) -> None:
+        """Stop a ``run`` job still running past its share of the budget."""
+        if proc.poll() is None and time.monotonic() > entry.get("_deadline", float("inf")):
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            entry["stopped"] = "time limit"
 
     def finish(self, proc: subprocess.Popen, entry: dict) -> None:
         entry["rc"] = proc.wait()
         entry.pop("_log").close()
+        entry.pop("_deadline", None)
         entry["wall_s"] = round(time.monotonic() - self.t0 - entry["start_s"], 1)
         self.record["jobs"].append(entry)
         write_record(self.logs, self.record)
@@ -185,6 +245,7 @@ class Runner:
 
     def run_training(self) -> None:
         queue = [j for j in self.jobs if j.kind in TRAIN_KINDS]
+        free = list(self.args.gpus or [])  # cards not taken by a running job
         running: list[tuple[subprocess.Popen, dict]] = []
         while queue or running:
             while queue and len(running) < self.args.parallel:
@@ -193,11 +254,15 @@ class Runner:
                 if limit < self.args.min_seconds:
                     self.skip(job)
                     continue
-                running.append(self.start(job, limit))
+                running.append(self.start(job, limit, free.pop(0) if free else None))
             if running:
+                for r in running:
+                    self.stop_if_late(*r)
                 done = [r for r in running if r[0].poll() is not None]
                 for r in done:
                     running.remove(r)
+                    if "gpu" in r[1]:
+                        free.append(r[1]["gpu"])
                     self.finish(*r)
                 if not done:
                     time.sleep(1.0)
@@ -210,17 +275,41 @@ class Runner:
             self.finish(*self.start(job, None))
 
 
+def gpu_list(text: str) -> list[str]:
+    """``0-3`` or ``0,2,5``: the card indices, as ``CUDA_VISIBLE_DEVICES`` takes them."""
+    cards: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.partition("-")
+            cards += range(int(lo), int(hi or lo) + 1)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of card numbers: {text!r}") from None
+    if not cards or min(cards) < 0 or len(set(cards)) != len(cards):
+        raise argparse.ArgumentTypeError(f"not a list of distinct card numbers >= 0: {text!r}")
+    return [str(c) for c in cards]
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m experiments.batch",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Job lines: MODULE [ARGS] | train OUT [ARGS] | certify RUN_DIR [ARGS] | "
-        "report MODULE [ARGS]",
+        epilog="Job lines: MODULE [ARGS] | train OUT [ARGS] | run SCRIPT [ARGS] | "
+        "certify RUN_DIR [ARGS] | report MODULE [ARGS]",
     )
     p.add_argument("jobs", type=Path, help="the jobs file")
     p.add_argument("--time-limit", type=float, required=True, metavar="S", help="whole budget")
-    p.add_argument("--parallel", type=int, default=1, help="training jobs at once (default 1)")
+    p.add_argument(
+        "--parallel",
+        type=int,
+        help="training jobs at once (default 1, or the number of --gpus)",
+    )
+    p.add_argument(
+        "--gpus",
+        type=gpu_list,
+        metavar="LIST",
+        help="cards to give out, one per training job (0-7, 0,2,3)",
+    )
     p.add_argument(
         "--reserve", type=float, default=60.0, metavar="S", help="kept for certify/report jobs"
     )
@@ -239,6 +328,10 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     p = parser()
     args = p.parse_args(argv)
+    if args.parallel is None:
+        args.parallel = len(args.gpus) if args.gpus else 1
+    if args.gpus and args.parallel > len(args.gpus):
+        p.error(f"--parallel {args.parallel} is more than the {len(args.gpus)} card(s) of --gpus")
     if args.time_limit <= 0 or args.parallel < 1 or args.reserve < 0:
         p.error("--time-limit must be > 0, --parallel >= 1 and --reserve >= 0")
     try:
@@ -250,7 +343,8 @@ def main(argv=None) -> int:
     runner.run_after()
     if args.bundle:
         runner.record["bundle"] = {"path": str(args.bundle)}
-        runner.record["bundle"]["folders"] = bundle(args.bundle, jobs, runner.logs)
+        held = bundle(args.bundle, jobs, runner.logs, since=runner.started)
+        runner.record["bundle"]["contents"] = held
         write_record(runner.logs, runner.record)
     failed = [j for j in runner.record["jobs"] if j.get("rc") not in (0, None)]
     return 1 if failed else 0

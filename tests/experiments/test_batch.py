@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 import tarfile
+import time
 from pathlib import Path
 
 import pytest
@@ -11,12 +14,13 @@ import pytest
 from experiments import batch
 
 
-def test_jobs_file_lines_become_jobs_of_four_kinds():
+def test_jobs_file_lines_become_jobs_of_five_kinds():
     text = """
     # a comment, then a blank line
 
     mdp_cartpole --runs lac-value   # trailing comment
     train runs/cli/a --algo lac --env cartpole-cost
+    run crm_cost --seeds 0-4
     certify runs/mdp_cartpole/lac-value --slice 0,1
     report mdp_cartpole --runs lac-value
     """
@@ -24,11 +28,15 @@ def test_jobs_file_lines_become_jobs_of_four_kinds():
     assert [(j.line, j.kind, j.name) for j in jobs] == [
         (4, "module", "mdp_cartpole"),
         (5, "train", "runs/cli/a"),
-        (6, "certify", "runs/mdp_cartpole/lac-value"),
-        (7, "report", "mdp_cartpole"),
+        (6, "run", "crm_cost"),
+        (7, "certify", "runs/mdp_cartpole/lac-value"),
+        (8, "report", "mdp_cartpole"),
     ]
     assert jobs[0].args == ("--runs", "lac-value")
-    assert jobs[2].args == ("--slice", "0,1")
+    assert jobs[3].args == ("--slice", "0,1")
+    # a script without --stage / --time-limit: its own command line, nothing added
+    assert jobs[2].command(300.0)[1:] == ["-m", "experiments.crm_cost", "--seeds", "0-4"]
+    assert jobs[2].run_dirs() == []
 
 
 @pytest.mark.parametrize(
@@ -37,6 +45,9 @@ def test_jobs_file_lines_become_jobs_of_four_kinds():
         ("mdp_cartpol --runs x", ["line 1", "unknown experiment module 'mdp_cartpol'"]),
         ("\n\ncertify", ["line 3", "'certify' needs a target"]),
         ("report nope", ["line 1", "unknown experiment module 'nope'"]),
+        ("run crm_cots", ["line 1", "unknown experiment script 'crm_cots'", "crm_cost"]),
+        ("run batch x", ["line 1", "unknown experiment script 'batch'"]),
+        ("crm_cost --seeds 0-4", ["line 1", "unknown experiment module 'crm_cost'"]),
         ("# nothing\n", ["no job"]),
     ],
 )
@@ -124,3 +135,80 @@ def test_bad_budget_options_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         batch.main([str(tmp_path / "none.txt"), "--time-limit", "10"])
     assert "none.txt" in capsys.readouterr().err
+
+
+def test_the_bundle_holds_the_results_files_the_batch_wrote(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "experiments" / "results"
+    results.mkdir(parents=True)
+    old, new = results / "mdp_cartpole.json", results / "crm_cost.json"
+    old.write_text("{}")
+    os.utime(old, (1_000_000, 1_000_000))  # written before the batch began
+    new.write_text("{}")
+    (results / "crm_cost.npz").write_text("weights")
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    since = time.time() - 60
+    held = batch.bundle(tmp_path / "b.tgz", batch.parse_jobs("run crm_cost"), logs, since)
+    assert held == [str(logs), "experiments/results/crm_cost.json"]
+    with tarfile.open(tmp_path / "b.tgz") as tar:
+        assert "experiments/results/crm_cost.json" in tar.getnames()
+        assert "experiments/results/mdp_cartpole.json" not in tar.getnames()
+
+
+def test_a_run_job_past_its_share_of_the_budget_is_stopped(tmp_path, monkeypatch):
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("run crm_cost --quick\n")
+    sleeper = [sys.executable, "-c", "import time; time.sleep(120)"]
+    monkeypatch.setattr(batch.Job, "command", lambda self, limit: sleeper)
+    logs = tmp_path / "logs"
+    argv = [str(jobs), "--time-limit", "4", "--reserve", "1", "--min-seconds", "1"]
+    t0 = time.monotonic()
+    assert batch.main([*argv, "--logs", str(logs)]) == 1  # stopped: not a clean finish
+    assert time.monotonic() - t0 < 60
+    (entry,) = json.loads((logs / "batch.json").read_text())["jobs"]
+    assert entry["stopped"] == "time limit" and entry["rc"] != 0
+    assert 2 <= entry["wall_s"] < 60
+
+
+def test_gpus_give_every_training_job_a_card_of_its_own(tmp_path, monkeypatch):
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("train a\ntrain b\ntrain c\n")
+    show = "import os, time; print('card', os.environ['CUDA_VISIBLE_DEVICES']); time.sleep(1.5)"
+    monkeypatch.setattr(batch.Job, "command", lambda self, limit: [sys.executable, "-c", show])
+    logs = tmp_path / "logs"
+    argv = [
+        str(jobs),
+        "--time-limit",
+        "120",
+        "--reserve",
+        "0",
+        "--gpus",
+        "3,5",
+        "--logs",
+        str(logs),
+    ]
+    assert batch.main(argv) == 0
+    record = json.loads((logs / "batch.json").read_text())
+    assert record["parallel"] == 2 and record["gpus"] == ["3", "5"]
+    by_line = {e["line"]: e for e in record["jobs"]}
+    assert {by_line[1]["gpu"], by_line[2]["gpu"]} == {"3", "5"}  # the first two at once
+    assert by_line[3]["gpu"] in ("3", "5") and by_line[3]["start_s"] >= 1.0  # a freed card
+    for e in record["jobs"]:
+        assert open(e["log"]).read().strip() == f"card {e['gpu']}"
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--gpus", "0-x"], "not a list of card numbers"),
+        (["--gpus", "1,1"], "distinct card numbers"),
+        (["--gpus", "0,1", "--parallel", "3"], "--parallel 3 is more than the 2 card(s)"),
+    ],
+)
+def test_bad_gpu_lists_are_refused(tmp_path, capsys, extra, words):
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("mdp_cartpole\n")
+    with pytest.raises(SystemExit):
+        batch.main([str(jobs), "--time-limit", "10", *extra])
+    assert words in capsys.readouterr().err
