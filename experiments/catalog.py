@@ -190,6 +190,7 @@ ABLATION_LYAPUNOV = Experiment(
         ),
     },
     metrics=LAC_METRICS,
+    shared={"value": "mdp_cartpole/lac-value", "cost": "mdp_cartpole/lac-cost"},
 )
 # Thesis section 5-5, CartPole cost task: alpha3 in {0.1, 0.3, 0.5, 0.8, 1.0} with the value
 # Lyapunov function, 6e5 env steps: one swept program (``lyajax train --sweep alpha3=...``),

@@ -17,6 +17,9 @@ class Experiment:
             (:mod:`lyajax.sweep`) and each grid point is reported as ``label point``.
         metrics: ``metrics.csv`` columns of the figure (e.g. ``eval/return``).
         seeds: the training seeds unless ``--seeds`` says otherwise (the thesis's 10).
+        shared: ``label -> "module/label"`` for runs that are another module's run with the
+            same declaration (``ablation_lyapunov``'s value critic is ``mdp_cartpole``'s
+            ``lac-value``): trained once, in that module's folder, and reported by both.
     """
 
     name: str
@@ -24,3 +27,4 @@ class Experiment:
     runs: dict
     metrics: tuple = ("eval/return", "eval/safety_cost")
     seeds: str = "0-9"
+    shared: dict = dataclasses.field(default_factory=dict)

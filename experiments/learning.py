@@ -155,11 +155,23 @@ def training_seconds(run_dir: Path) -> dict | None:
     return total | {"invocations": len(entries), "devices": devices}
 
 
+def run_dir_of(exp: Experiment, root: Path, label: str) -> Path:
+    """Where run ``label`` lives: ``root / label``, or for a run of ``exp.shared`` the other
+    module's folder of the same size (``runs/ablation_lyapunov_4x100000`` ->
+    ``runs/mdp_cartpole_4x100000/lac-value``); a ``--root`` not named after the experiment
+    keeps every run under it."""
+    if label not in exp.shared or not root.name.startswith(exp.name):
+        return root / label
+    module, other = exp.shared[label].split("/")
+    return root.parent / (module + root.name[len(exp.name) :]) / other
+
+
 def summarise(exp: Experiment, root: Path, walls: dict) -> dict:
-    """Everything the experiment has produced so far under ``root``."""
+    """Everything the experiment has produced so far under ``root`` (and in the folders of
+    its shared runs)."""
     data = {}
     for label in exp.runs:
-        run_dir = root / label
+        run_dir = run_dir_of(exp, root, label)
         if not (run_dir / runs.METRICS).is_file():
             continue
         config = runs.read_config(run_dir)
@@ -248,10 +260,11 @@ def train_all(exp: Experiment, args: argparse.Namespace, root: Path) -> dict:
             extra += ["--time-limit", f"{left:.0f}"]
         t0 = time.perf_counter()
         seeds = "0-1" if args.quick else args.seeds
-        if harness.train(root / label, algo, env, sets, steps, seeds, extra, sweep) == 0:
+        run_dir = run_dir_of(exp, root, label)
+        if harness.train(run_dir, algo, env, sets, steps, seeds, extra, sweep) == 0:
             continue  # finished before (or training stopped by a signal): nothing new
         limited = args.time_limit is not None
-        budgets.note_training(root / label, steps if reason else None, reason, limited)
+        budgets.note_training(run_dir, steps if reason else None, reason, limited)
         walls[label] = time.perf_counter() - t0
         harness.log(f"{exp.name}/{label}: {walls[label]:.0f} s")
     return walls

@@ -113,3 +113,35 @@ def test_mjx_modules_items_parse(name):
         changes, env_overrides = parse_sets(items, configs)
         for section, fields in changes.items():
             replace_fields(configs[section], fields)  # validates the values
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_a_shared_run_is_declared_as_the_run_it_shares(name):
+    exp = importlib.import_module(f"experiments.{name}").EXPERIMENT
+    for label, target in exp.shared.items():
+        module, other = target.split("/")
+        owner = importlib.import_module(f"experiments.{module}").EXPERIMENT
+        assert exp.runs[label] == owner.runs[other], (label, target)
+
+
+def test_shared_runs_train_and_report_from_the_owning_modules_folder(tmp_path, monkeypatch):
+    exp = importlib.import_module("experiments.ablation_lyapunov").EXPERIMENT
+    assert exp.shared["value"] == "mdp_cartpole/lac-value"
+    sized = tmp_path / "ablation_lyapunov_4x100000"
+    assert (
+        learning.run_dir_of(exp, sized, "value") == tmp_path / "mdp_cartpole_4x100000" / "lac-value"
+    )
+    assert learning.run_dir_of(exp, sized, "horizon-5") == sized / "horizon-5"
+    own = tmp_path / "elsewhere"  # a --root not named after the experiment keeps every run
+    assert learning.run_dir_of(exp, own, "value") == own / "value"
+    trained = []
+
+    def fake_train(run_dir, *args):
+        trained.append(run_dir)
+        return 0  # "finished before": nothing new
+
+    monkeypatch.setattr(learning.harness, "train", fake_train)
+    root = tmp_path / "ablation_lyapunov"
+    args = learning.learning_args.parse(exp, ["--runs", "value,horizon-5"])
+    assert learning.train_all(exp, args, root) == {}
+    assert trained == [tmp_path / "mdp_cartpole" / "lac-value", root / "horizon-5"]
