@@ -322,7 +322,22 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--logs", default="runs/batch-logs", help="folder of the logs and batch.json")
     p.add_argument("--bundle", type=Path, help="write the results (no .npz) to this .tar.gz")
+    p.add_argument(
+        "--dry-run", action="store_true", help="print the jobs' commands in order, run nothing"
+    )
     return p
+
+
+def dry_run(jobs: list[Job], args: argparse.Namespace) -> None:
+    """The commands in the order the batch would start them (training jobs with the time
+    limit the first would get; later ones get what is left then)."""
+    limit = args.time_limit - args.reserve
+    ordered = [j for j in jobs if j.kind in TRAIN_KINDS] + [
+        j for j in jobs if j.kind in AFTER_KINDS
+    ]
+    for job in ordered:
+        cmd = job.command(limit if job.kind in ("module", "train") else None)
+        print(f"line {job.line:3d} {job.kind:8s} {shlex.join(['python', *cmd[1:]])}")
 
 
 def main(argv=None) -> int:
@@ -338,6 +353,9 @@ def main(argv=None) -> int:
         jobs = parse_jobs(args.jobs.read_text())
     except (OSError, ValueError) as err:
         p.error(f"{args.jobs}: {err}")
+    if args.dry_run:
+        dry_run(jobs, args)
+        return 0
     runner = Runner(args, jobs)
     runner.run_training()
     runner.run_after()

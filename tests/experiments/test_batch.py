@@ -212,3 +212,16 @@ def test_bad_gpu_lists_are_refused(tmp_path, capsys, extra, words):
     with pytest.raises(SystemExit):
         batch.main([str(jobs), "--time-limit", "10", *extra])
     assert words in capsys.readouterr().err
+
+
+def test_a_dry_run_prints_the_commands_in_order_and_runs_nothing(tmp_path, capsys):
+    jobs = tmp_path / "jobs.txt"
+    out = tmp_path / "r"
+    jobs.write_text(f"report mdp_cartpole\nmdp_cartpole --runs sac\ntrain {out} --algo lac\n")
+    logs = tmp_path / "logs"
+    argv = [str(jobs), "--time-limit", "500", "--reserve", "100", "--logs", str(logs)]
+    assert batch.main([*argv, "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[1:3] for ln in lines] == [["2", "module"], ["3", "train"], ["1", "report"]]
+    assert lines[0].endswith("--runs sac --time-limit 400")
+    assert not out.exists() and not logs.exists()
