@@ -138,6 +138,7 @@ CMDP_CARTPOLE = six_cmdp(
     "fails to find a safe policy (thesis Figs. 5-12, 5-13).",
     extra={
         "lppo-recipe": ("lppo", "cartpole-safe", LPPO_RECIPE, None),
+        "lppo-log-adam": ("lppo", "cartpole-safe", LPPO_CODE_MULTIPLIER, None),
         "lsac-relu": ("lsac", "cartpole-safe", CODE_RELU, None),
         "ssac-relu": ("ssac", "cartpole-safe", CODE_RELU, None),
         "lsac-relu-held-lambda-lr": ("lsac", "cartpole-safe", CODE_RELU_HELD_LAMBDA_LR, None),
