@@ -100,23 +100,25 @@ class Job:
         return f"{self.line:02d}_{self.kind}_{self.name}".replace("/", "_")
 
 
+def _scripts() -> dict[str, str]:
+    """The scripts of ``experiments/`` (files with a ``__main__`` guard) and their text."""
+    here = Path(__file__).resolve().parent
+    texts = {p.stem: p.read_text() for p in here.glob("*.py")}
+    return {
+        name: t for name, t in texts.items() if '__name__ == "__main__"' in t and name != "batch"
+    }
+
+
 def known_modules() -> set[str]:
     """The experiment modules a job line may name: the learning-curve modules, whose command
     line (:mod:`experiments.learning`) has the ``--stage`` and ``--time-limit`` a job uses."""
-    here = Path(__file__).resolve().parent
     marks = ("from experiments.learning import main", "learning.main(")
-    return {
-        p.stem
-        for p in here.glob("*.py")
-        if '__name__ == "__main__"' in (text := p.read_text()) and any(m in text for m in marks)
-    } - {"batch"}
+    return {name for name, text in _scripts().items() if any(m in text for m in marks)}
 
 
 def script_modules() -> set[str]:
     """The experiment modules a ``run`` line may name: every script of ``experiments/``."""
-    here = Path(__file__).resolve().parent
-    scripts = {p.stem for p in here.glob("*.py") if '__name__ == "__main__"' in p.read_text()}
-    return scripts - {"batch"}
+    return set(_scripts())
 
 
 def parse_jobs(text: str) -> list[Job]:
@@ -171,14 +173,13 @@ def bundle(path: Path, jobs: list[Job], logs: Path, since: float | None = None) 
     """A ``.tar.gz`` of the jobs' run folders, the logs and (with ``since``, epoch seconds)
     the results files written since then; ``*.npz`` left out. Returns what it holds."""
     folders = sorted({d for j in jobs for d in j.run_dirs() if d.is_dir()} | {logs})
-    files = [] if since is None else written_results(since)
+    files = [f for f in written_results(since) if f.suffix != ".npz"] if since is not None else []
     with tarfile.open(path, "w:gz") as tar:
         for folder in folders:
             tar.add(folder, filter=lambda t: None if t.name.endswith(".npz") else t)
         for f in files:
-            if not f.name.endswith(".npz"):
-                tar.add(f)
-    return [str(f) for f in folders] + [str(f) for f in files if not f.name.endswith(".npz")]
+            tar.add(f)
+    return [str(f) for f in [*folders, *files]]
 
 
 class Runner:
@@ -336,7 +337,7 @@ def dry_run(jobs: list[Job], args: argparse.Namespace) -> None:
         j for j in jobs if j.kind in AFTER_KINDS
     ]
     for job in ordered:
-        cmd = job.command(limit if job.kind in ("module", "train") else None)
+        cmd = job.command(limit if job.kind in TRAIN_KINDS else None)
         print(f"line {job.line:3d} {job.kind:8s} {shlex.join(['python', *cmd[1:]])}")
 
 
