@@ -299,10 +299,29 @@ def earlier_runs(path: Path, fresh: dict) -> dict:
     return {k: v | {"kept": True} for k, v in earlier.items() if k not in fresh}
 
 
+def shared_runs(exp: Experiment, results: Path, stem: str, fresh: dict) -> dict:
+    """The rows of ``exp.shared`` runs that ``fresh`` lacks, taken from the other module's
+    report of the same size (``ablation_lyapunov_4x100000`` reads ``value`` from
+    ``mdp_cartpole_4x100000.json``'s ``lac-value``), marked ``"kept"`` and ``"from"``: a
+    shared run trained on another machine is reported once its module's report is here."""
+    found = {}
+    for label, target in exp.shared.items():
+        module, other = target.split("/")
+        path = results / f"{module}{stem[len(exp.name) :]}.json"
+        if label in fresh or not stem.startswith(exp.name) or not path.is_file():
+            continue
+        row = earlier_runs(path, {}).get(other)
+        if row is not None:
+            found[label] = row | {"from": f"{path.name} ({other})"}
+    return found
+
+
 def report(exp: Experiment, root: Path, results: Path, stem: str, walls: dict) -> None:
     """``<results>/<stem>.json``, ``.png`` and ``.md`` of what exists under ``root``, with
-    the rows of an earlier report there whose runs are not under ``root`` kept."""
+    the rows of shared runs from their module's report and of an earlier report there
+    whose runs are not under ``root`` kept."""
     data = summarise(exp, root, walls)
+    data["runs"] |= shared_runs(exp, results, stem, data["runs"])
     if not data["runs"]:
         raise SystemExit(no_runs_message(exp, root))
     kept = earlier_runs(results / f"{stem}.json", data["runs"])

@@ -122,7 +122,12 @@ def notes(data: dict) -> list[str]:
     if counted:
         cells = [f"{k} {sig3(d['train'])} / {sig3(d['eval'])}" for k, d in counted.items()]
         out.append("diverged physics steps (train / eval, all seeds): " + "; ".join(cells))
-    kept = [k for k, r in data["runs"].items() if r.get("kept")]
+    taken = {k: r["from"] for k, r in data["runs"].items() if r.get("from")}
+    if taken:
+        out.append(
+            "from another module's report: " + "; ".join(f"{k} {v}" for k, v in taken.items())
+        )
+    kept = [k for k, r in data["runs"].items() if r.get("kept") and not r.get("from")]
     if kept:
         out.append(f"kept from the earlier report (no run folder this time): {', '.join(kept)}")
     for label, run in data["runs"].items():

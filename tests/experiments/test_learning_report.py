@@ -261,3 +261,36 @@ def test_an_unreadable_earlier_report_is_not_overwritten(tmp_path):
     with pytest.raises(SystemExit, match="the earlier report is unreadable"):
         report(tmp_path)
     assert earlier.read_text() == "{truncated"
+
+
+def write_cost_run(run_dir, scale):
+    """A finished CartPole-cost run (eval/cost = scale x RETURN, full-length episodes)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config = {"algo": "lac", "env": "cartpole-cost", "sets": [], "steps": 600000}
+    runs.write_json(run_dir / runs.CONFIG, config | {"seeds": [0, 1], "versions": VERSIONS})
+    log = runs.MetricsLog(run_dir / runs.METRICS, [0, 1])
+    log.append({"eval/cost": scale * RETURN, "eval/length": 0 * RETURN + 250.0}, STEPS)
+    log.flush()
+    (run_dir / runs.PARAMS).write_bytes(b"")
+
+
+def test_a_shared_run_without_its_folder_is_read_from_its_modules_report(tmp_path):
+    from experiments.catalog import ABLATION_LYAPUNOV, MDP_CARTPOLE
+
+    write_cost_run(tmp_path / "m" / "lac-value", 1.0)
+    write_cost_run(tmp_path / "m" / "lac-cost", 3.0)
+    base = ["--stage", "report", "--results", str(tmp_path)]
+    assert learning.main(MDP_CARTPOLE, [*base, "--root", str(tmp_path / "m")]) == 0
+    write_cost_run(tmp_path / "a" / "horizon-5", 2.0)  # the only run trained with it
+    write_cost_run(tmp_path / "a" / "cost", 5.0)  # a folder beats the other report
+    assert learning.main(ABLATION_LYAPUNOV, [*base, "--root", str(tmp_path / "a")]) == 0
+    data = json.loads((tmp_path / "ablation_lyapunov.json").read_text())
+    md = (tmp_path / "ablation_lyapunov.md").read_text()
+    assert set(data["runs"]) == {"value", "cost", "horizon-5"}
+    assert data["runs"]["value"]["from"] == "mdp_cartpole.json (lac-value)"
+    assert data["runs"]["value"]["curves"]["eval/cost"]["final_mean"] == 12.0
+    assert data["runs"]["cost"]["curves"]["eval/cost"]["final_mean"] == 60.0
+    assert "from" not in data["runs"]["cost"] and "kept" not in data["runs"]["horizon-5"]
+    assert table_row(md, "value")[5] == "12 ± 2"
+    assert "- from another module's report: value mdp_cartpole.json (lac-value)\n" in md
+    assert "kept from the earlier report" not in md
