@@ -17,11 +17,19 @@
 - ``certify RUN_DIR [ARGS]`` and ``report MODULE [ARGS]``: run after every training job, one
   at a time (``report`` is ``--stage report``).
 
+A training line may start with ``~S``, the seconds the job needs to finish (``~700
+ablation_constraint --runs lsac``): such a job is started only while at least ``S`` seconds
+of the training budget are left, else skipped and recorded, and the next lines get their
+turn. Use it where a run stopped part-way is lost, as an off-policy run whose checkpoint
+(it holds the replay buffer) cannot be carried off the machine it ran on.
+
 Training jobs run ``--parallel`` at a time (default 1, or one per card of ``--gpus``) in
 file order, each with
 ``--time-limit`` set to what is left of the batch's budget less ``--reserve`` (kept for the
 certify and report jobs), so every run stops with a checkpoint before the budget ends; a job
-whose turn comes with less than ``--min-seconds`` left is skipped and recorded as such. Run
+whose turn comes with less than ``--min-seconds`` (or its ``~S``) left is skipped and
+recorded as such. ``batch.json`` gets ``"finished": true`` once the whole batch is done
+(the bundle written), for a caller that waits on a batch started in the background. Run
 them one at a time unless the jobs are small: on one NVIDIA H200 (2026-12-25), seven
 off-policy CartPole programs of 10 seeds each at once reached about the same total env steps
 per second as two at once (training logs, not a benchmark), so concurrency only spread the
@@ -67,6 +75,7 @@ class Job:
     kind: str  # module, train, run, certify or report
     name: str  # the module, or the run directory
     args: tuple[str, ...]
+    needs: float | None = None  # seconds to finish (a ``~S`` prefix), training jobs only
 
     def command(self, time_limit: float | None) -> list[str]:
         """The command line of this job (``time_limit`` for training jobs)."""
@@ -134,6 +143,12 @@ def parse_jobs(text: str) -> list[Job]:
         words = shlex.split(raw, comments=True)
         if not words:
             continue
+        needs = None
+        if words[0].startswith("~"):
+            needs = _seconds(words[0][1:], n, raw)
+            words = words[1:]
+            if not words or words[0] in AFTER_KINDS:
+                raise ValueError(f"line {n}: '~S' goes before a training job: {raw.strip()!r}")
         head, rest = words[0], tuple(words[1:])
         if head in ("train", "run", "certify", "report"):
             if not rest:
@@ -149,10 +164,23 @@ def parse_jobs(text: str) -> list[Job]:
             raise ValueError(
                 f"line {n}: unknown experiment script {name!r}; known: {', '.join(sorted(scripts))}"
             )
-        jobs.append(Job(n, kind, name, args))
+        jobs.append(Job(n, kind, name, args, needs))
     if not jobs:
         raise ValueError("the jobs file holds no job")
     return jobs
+
+
+def _seconds(text: str, n: int, raw: str) -> float:
+    """The ``S`` of a ``~S`` prefix (positive seconds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value > 0:
+        raise ValueError(
+            f"line {n}: '~{text}' is not a positive number of seconds: {raw.strip()!r}"
+        )
+    return value
 
 
 def write_record(logs: Path, record: dict) -> None:
@@ -239,10 +267,10 @@ class Runner:
         write_record(self.logs, self.record)
         print(f"[{entry['wall_s']:7.1f} s] rc {entry['rc']}: {entry['command']}", flush=True)
 
-    def skip(self, job: Job) -> None:
-        self.record["jobs"].append({"line": job.line, "skipped": "too little time left"})
+    def skip(self, job: Job, why: str = "too little time left") -> None:
+        self.record["jobs"].append({"line": job.line, "skipped": why})
         write_record(self.logs, self.record)
-        print(f"skipped (too little time left): line {job.line}", flush=True)
+        print(f"skipped ({why}): line {job.line}", flush=True)
 
     def run_training(self) -> None:
         queue = [j for j in self.jobs if j.kind in TRAIN_KINDS]
@@ -254,6 +282,9 @@ class Runner:
                 limit = self.left() - self.args.reserve
                 if limit < self.args.min_seconds:
                     self.skip(job)
+                    continue
+                if job.needs is not None and limit < job.needs:
+                    self.skip(job, f"needs ~{job.needs:.0f} s, {limit:.0f} s left")
                     continue
                 running.append(self.start(job, limit, free.pop(0) if free else None))
             if running:
@@ -338,7 +369,8 @@ def dry_run(jobs: list[Job], args: argparse.Namespace) -> None:
     ]
     for job in ordered:
         cmd = job.command(limit if job.kind in TRAIN_KINDS else None)
-        print(f"line {job.line:3d} {job.kind:8s} {shlex.join(['python', *cmd[1:]])}")
+        needs = f"~{job.needs:.0f}s" if job.needs is not None else ""
+        print(f"line {job.line:3d} {job.kind:8s} {needs:>7s} {shlex.join(['python', *cmd[1:]])}")
 
 
 def main(argv=None) -> int:
@@ -364,7 +396,8 @@ def main(argv=None) -> int:
         runner.record["bundle"] = {"path": str(args.bundle)}
         held = bundle(args.bundle, jobs, runner.logs, since=runner.started)
         runner.record["bundle"]["contents"] = held
-        write_record(runner.logs, runner.record)
+    runner.record["finished"] = True
+    write_record(runner.logs, runner.record)
     failed = [j for j in runner.record["jobs"] if j.get("rc") not in (0, None)]
     return 1 if failed else 0
 

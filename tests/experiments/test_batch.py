@@ -225,3 +225,36 @@ def test_a_dry_run_prints_the_commands_in_order_and_runs_nothing(tmp_path, capsy
     assert [ln.split()[1:3] for ln in lines] == [["2", "module"], ["3", "train"], ["1", "report"]]
     assert lines[0].endswith("--runs sac --time-limit 400")
     assert not out.exists() and not logs.exists()
+
+
+def test_a_needs_prefix_is_parsed_and_refused_where_it_means_nothing():
+    first, second = batch.parse_jobs("~700 ablation_constraint --runs lsac\nrun crm_cost\n")
+    assert (first.needs, first.name, first.args) == (
+        700.0,
+        "ablation_constraint",
+        ("--runs", "lsac"),
+    )
+    assert second.needs is None
+    for text, words in [
+        ("~x mdp_cartpole", "'~x' is not a positive number of seconds"),
+        ("~0 mdp_cartpole", "'~0' is not a positive number"),
+        ("~60", "'~S' goes before a training job"),
+        ("~60 report mdp_cartpole", "'~S' goes before a training job"),
+    ]:
+        with pytest.raises(ValueError, match=words):
+            batch.parse_jobs(text)
+
+
+def test_a_job_that_cannot_finish_is_skipped_and_the_next_gets_its_turn(tmp_path, monkeypatch):
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("~500 train a\n~2 train b\ntrain c\n")
+    quick = [sys.executable, "-c", "pass"]
+    monkeypatch.setattr(batch.Job, "command", lambda self, limit: quick)
+    logs = tmp_path / "logs"
+    argv = [str(jobs), "--time-limit", "120", "--reserve", "0", "--min-seconds", "1"]
+    assert batch.main([*argv, "--logs", str(logs)]) == 0
+    record = json.loads((logs / "batch.json").read_text())
+    skipped, b, c = record["jobs"]
+    assert skipped["line"] == 1 and skipped["skipped"].startswith("needs ~500 s, ")
+    assert (b["line"], b["rc"], c["line"], c["rc"]) == (2, 0, 3, 0)
+    assert record["finished"] is True
