@@ -16,7 +16,7 @@ from typing import Any
 
 _VERSION_KEYS = (("jax", "jax"), ("mujoco-mjx", "mjx"), ("brax", "brax"))
 _VERSION_KEYS += (("stable-baselines3", "SB3"), ("torch", "torch"), ("ale-py", "ale-py"))
-_NO_MJX = ("envs", "offpolicy", "compile", "scaling", "pong-env", "pong-train")
+_NO_MJX = ("envs", "offpolicy", "offpolicy-xla", "compile", "scaling", "pong-env", "pong-train")
 
 
 @dataclasses.dataclass(frozen=True)

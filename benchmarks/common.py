@@ -147,6 +147,13 @@ def write_json(path: str | os.PathLike, record: dict[str, Any]) -> Path:
     return path
 
 
+def load_rows(path: str | os.PathLike) -> list[dict]:
+    """The ``rows`` of an earlier result file at ``path`` (none if there is no file): for a
+    script run with ``--append`` by several harness steps writing one file."""
+    path = Path(path)
+    return json.loads(path.read_text())["rows"] if path.exists() else []
+
+
 def finish(out: str | os.PathLike, record: dict[str, Any], markdown: str) -> dict[str, Any]:
     """The end of a benchmark's ``main``: ``markdown`` (its table) stored in ``record``
     under ``"markdown"``, the JSON written to ``out``, the table printed and the path told

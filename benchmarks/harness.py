@@ -78,10 +78,11 @@ def step_command(step, path: Path, *, quick: bool, gpu_lock: str | None, python:
     return cmd
 
 
-def _run_step(cmd: list[str], timeout_s: int | None) -> int | str:
-    """Run one step in its own process group; at the limit the whole group is killed
-    (a step's own children, e.g. ``lyajax train`` processes, must not outlive it)."""
-    proc = subprocess.Popen(cmd, start_new_session=True)
+def _run_step(cmd: list[str], timeout_s: int | None, env: dict | None = None) -> int | str:
+    """Run one step in its own process group (with ``env`` added to the environment); at
+    the limit the whole group is killed (a step's own children, e.g. ``lyajax train``
+    processes, must not outlive it)."""
+    proc = subprocess.Popen(cmd, start_new_session=True, env={**os.environ, **(env or {})})
     try:
         return proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
@@ -110,10 +111,14 @@ def run_suite(
         if cmd is None:
             steps.append({"module": step.module, "skipped": "no quick size"})
             continue
-        print(f"[benchmarks] {suite.name}: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
+        env_text = "".join(f"{k}={v!r} " for k, v in step.env)
+        print(
+            f"[benchmarks] {suite.name}: {env_text}{' '.join(cmd[1:])}", file=sys.stderr, flush=True
+        )
         t0 = time.perf_counter()
-        rc = _run_step(cmd, None if quick else step.timeout_s)
-        steps.append({"argv": cmd[1:], "rc": rc, "wall_s": time.perf_counter() - t0})
+        rc = _run_step(cmd, None if quick else step.timeout_s, dict(step.env))
+        steps.append({"argv": cmd[1:], "env": dict(step.env), "rc": rc,
+                      "wall_s": time.perf_counter() - t0})  # fmt: skip
         _stamp(path, suite, env, steps, quick)
     print(f"[benchmarks] {suite.name}: wrote {path}", file=sys.stderr, flush=True)
     return path

@@ -14,12 +14,17 @@ peer is skipped with a message. SB3 reward = -cost on this MDP task.
 
     python -m benchmarks.offpolicy --out benchmarks/results/offpolicy_h100.json
     python -m benchmarks.offpolicy --tiny --out /tmp/offpolicy_cpu.json   # CPU smoke
+
+Every row records the ``XLA_FLAGS`` its process ran under (``xla_flags``); with
+``--append`` a run adds its rows to those already in ``--out``, which is how the
+``offpolicy-xla`` suite times the same program under several XLA settings, one process each.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import time
 
 import jax
@@ -39,22 +44,23 @@ def agent_config(algo: str, hidden: tuple[int, ...]):
     return sac, dataclasses.replace(sac.default_config(ENV), hidden=hidden)
 
 
-def bench_ours(algo: str, seeds: int, cfg: OffPolicyConfig, hidden) -> dict:
+def bench_ours(algo: str, seeds: int, cfg: OffPolicyConfig, hidden, repeats: int = 1) -> dict:
     env, params = make(ENV)
     module, acfg = agent_config(algo, hidden)
     trainer = make_train(env, params, module.make(env.obs_size, env.action_size, acfg), cfg)
     keys = jax.random.split(jax.random.key(0), seeds)
-    t = common.time_compiled(jax.vmap(trainer.train), (keys,), repeats=1)
+    t = common.time_compiled(jax.vmap(trainer.train), (keys,), repeats=repeats)
     metrics = t.pop("out")[1]
     wall = t["call_s_median"]
     grad_steps = cfg.num_evals * cfg.iters_per_eval * cfg.grad_steps_per_iter
     return {
         "impl": "lyajax", "algo": algo, "seeds": seeds, "compile_s": t["compile_s"],
-        "first_call_s": t["first_call_s"], "wall_s": wall,
+        "first_call_s": t["first_call_s"], "wall_s": wall, "repeats": repeats,
         "env_steps_per_s": seeds * cfg.budget / wall,
         "grad_steps_per_s": seeds * grad_steps / wall,
         "final_eval_cost_mean": float(metrics["eval/cost"][:, -1].mean()),
         "final_eval_length_mean": float(metrics["eval/length"][:, -1].mean()),
+        "xla_flags": os.environ.get("XLA_FLAGS"),
     }  # fmt: skip
 
 
@@ -96,6 +102,8 @@ def main(argv=None):
     p.add_argument("--grad-steps", type=int, default=50, help="m per k=100 env steps")
     p.add_argument("--sb3-steps", type=int, default=5_000)
     p.add_argument("--no-sb3", action="store_true")
+    p.add_argument("--append", action="store_true", help="keep the rows already in --out")
+    p.add_argument("--repeats", type=int, default=1, help="timed calls per row (median)")
     p.add_argument("--tiny", action="store_true", help="CPU smoke: 2k steps, 1,2 seeds, 32-32")
     a = p.parse_args(argv)
     hidden = (256, 256)
@@ -112,19 +120,19 @@ def main(argv=None):
         "config": {**dataclasses.asdict(cfg), "hidden": hidden, "sb3_steps": sb3_steps},
         "rows": [],
     }  # fmt: skip
-    rows = record["rows"]
+    rows = record["rows"] = common.load_rows(a.out) if a.append else []
     for algo in a.algos.split(","):
         for s in seeds:
-            rows.append(bench_ours(algo, s, cfg, hidden))
+            rows.append(bench_ours(algo, s, cfg, hidden, a.repeats))
             common.write_json(a.out, record)  # after every row: a killed job keeps them
             print(rows[-1])
     peer = None if a.no_sb3 else bench_sb3(mk(sb3_steps), hidden)
     if peer:
         rows.append(peer)
         print(peer)
-    sb3_rate = peer["env_steps_per_s"] if peer else None
-    for r in rows:
-        r["vs_sb3_env_steps"] = r["env_steps_per_s"] / sb3_rate if sb3_rate else None
+    if peer:  # rows appended without a peer keep what their own run computed
+        for r in rows:
+            r["vs_sb3_env_steps"] = r["env_steps_per_s"] / peer["env_steps_per_s"]
     common.write_json(a.out, record)
     header = ["impl", "algo", "seeds", "compile s", "env steps/s", "grad steps/s", "x SB3"]
     keys = ["impl", "algo", "seeds", "compile_s", "env_steps_per_s", "grad_steps_per_s"]

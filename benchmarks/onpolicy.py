@@ -31,8 +31,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import json
-import os
 import time
 
 import jax
@@ -261,7 +259,7 @@ def main(argv=None) -> None:
         args.env, args.num_envs, args.unroll, args.steps = "point-circle", 16, 32, 4096
         args.minibatches, args.seeds, args.eval_episodes = 4, "1,2", 4
         args.batch_size = 4  # one unroll of 32 steps per env per iteration
-    rows = _load_rows(args.out) if args.append else []
+    rows = common.load_rows(args.out) if args.append else []
     if args.peer != "only":
         env, env_params = make_env(args.env)
         for seeds in common.parse_int_list(args.seeds, "--seeds"):  # every 1-seed row first
@@ -293,13 +291,6 @@ def _with_ratios(rows: list[dict]) -> list[dict]:
         if one and r["seeds"] > 1:
             r["wall_vs_1_seed"] = r["wall_s"] / one[0]["wall_s"]
     return rows
-
-
-def _load_rows(path: str) -> list[dict]:
-    if not os.path.exists(path):
-        return []
-    with open(path) as f:
-        return json.load(f)["rows"]
 
 
 def _write(args, rows: list[dict]) -> None:

@@ -74,6 +74,16 @@ counts env steps of all seeds. Stable-Baselines3 SAC runs with the same batch, w
 update ratio and nets as one CPU process with one torch thread; its rate counts the
 gradient-free warm-up, which flatters it. "x SB3" divides seed-steps/s by SB3's env steps/s
 of the same file.""",
+    "offpolicy-xla": """\
+The program of the offpolicy suite (LAC, ten seeds in one vmapped program, evaluation
+included), compiled and timed once per setting of `XLA_FLAGS`, each in its own process of
+the same job: the default, GPU command buffers (CUDA graphs) off, on with while loops and
+conditionals captured as well, and the default again (the spread of two timings of one
+program). The trainer is one long `lax.scan` of small kernels, so the cost of launching them
+one by one can weigh as much as the kernels. "x default flags" divides gradient steps/s by
+those of the first default row of the same file. A setting XLA does
+not know ends its process with an error and writes no row (the file's step list keeps the
+exit status).""",
     "onpolicy": """\
 PPO and LPPO against brax PPO on brax's MJX `ant` at brax's published config (the same
 transitions and SGD steps per update; ours in one long unroll per iteration, ours through
@@ -114,6 +124,7 @@ different simulator of the same robot, as a user would otherwise run it.""",
 }
 
 TABLES = {"envs": tables.envs_tables, "mjx": tables.mjx_table, "offpolicy": tables.offpolicy_table,
+          "offpolicy-xla": tables.offpolicy_xla_table,
           "onpolicy": tables.onpolicy_table, "scaling": tables.scaling_table,
           "compile": tables.compile_table, "mjx-stability": tables.stability_table,
           "mjx-train": tables.mjx_train_table, "pong-env": tables.pong_env_table,

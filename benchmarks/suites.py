@@ -32,6 +32,7 @@ class Step:
     quick: tuple[str, ...] | None  # CPU smoke arguments, None = none
     timeout_s: int  # limit of the full-size process on one GPU (rows finished so far stay)
     gpu_lock: bool = False  # the script takes --gpu-lock FILE
+    env: tuple[tuple[str, str], ...] = ()  # environment variables of its process (XLA_FLAGS)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -61,6 +62,19 @@ _TINY_SETS = tuple(
               "grad_steps_per_iter=4", "batch_size=32", "env.max_steps=50")
     for x in ("--set", s)
 )  # fmt: skip
+
+#: The XLA settings the ``offpolicy-xla`` suite compares, the default first (its peer): GPU
+#: command buffers (CUDA graphs) off; on with while loops and conditionals captured too (the
+#: trainer is one long ``lax.scan``, whose body is launched kernel by kernel otherwise); the
+#: default once more last.
+XLA_VARIANTS = (
+    "",
+    "--xla_gpu_enable_command_buffer=",
+    "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
+    "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"
+    " --xla_gpu_graph_min_graph_size=1",
+    "",  # the default again: the spread between two timings of the same program
+)
 
 SUITES: dict[str, Suite] = {
     s.name: s
@@ -121,6 +135,22 @@ SUITES: dict[str, Suite] = {
                     quick=("--tiny", "--algos", "sac", "--no-sb3"),
                     timeout_s=360,
                 ),
+            ),
+        ),
+        Suite(
+            name="offpolicy-xla",
+            description="LAC training on cartpole-cost at ten vmapped seeds under XLA's GPU "
+            "command-buffer settings",
+            peer="the same program at the default XLA flags, in the same job",
+            steps=tuple(
+                Step(
+                    module="offpolicy",
+                    args=argv("--append --algos lac --seeds 10 --steps 40000 --no-sb3 --repeats 3"),
+                    quick=argv("--append --tiny --algos lac --no-sb3"),
+                    timeout_s=110,
+                    env=(("XLA_FLAGS", flags),) if flags else (),
+                )
+                for flags in XLA_VARIANTS
             ),
         ),
         Suite(

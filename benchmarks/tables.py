@@ -13,6 +13,7 @@ from typing import Any
 
 from benchmarks.adapters import Result
 from benchmarks.common import markdown_table
+from envs_jax import xla_cpu
 
 NONE = "No result file yet."
 
@@ -129,6 +130,37 @@ def _offpolicy_rows(res: Result) -> list:
 
 def offpolicy_table(results: Sequence[Result]) -> str:
     return per_file_table(results, _OFFPOLICY_COLUMNS, _offpolicy_rows)
+
+
+_XLA_COLUMNS = ("algo", "seeds", "XLA_FLAGS", "compile s", "seed-steps/s", "grad steps/s",
+                "wall s", "x default flags")  # fmt: skip
+
+
+def set_flags(row: dict) -> str:
+    """The ``XLA_FLAGS`` a row's process was given, without the XLA:CPU scheduler flag that
+    importing ``envs_jax`` adds to every process (:mod:`envs_jax.xla_cpu`)."""
+    words = (row.get("xla_flags") or "").split()
+    return " ".join(w for w in words if not w.startswith(xla_cpu.OPTION))
+
+
+def _offpolicy_xla_rows(res: Result) -> list:
+    base: dict = {}  # the first default row of each program: the peer
+    for r in res.rows:
+        if not set_flags(r):
+            base.setdefault((r["algo"], r["seeds"]), r)
+    rows = []
+    for r in res.rows:
+        peer = base.get((r["algo"], r["seeds"]), {})
+        flags = f"`{set_flags(r)}`" if set_flags(r) else "(default)"
+        rows.append([r["algo"], r["seeds"], flags,
+                     fixed(r.get("compile_s")), r.get("env_steps_per_s"), r.get("grad_steps_per_s"),
+                     fixed(r.get("wall_s"), 2),
+                     ratio(r.get("grad_steps_per_s"), peer.get("grad_steps_per_s"))])  # fmt: skip
+    return rows
+
+
+def offpolicy_xla_table(results: Sequence[Result]) -> str:
+    return per_file_table(results, _XLA_COLUMNS, _offpolicy_xla_rows)
 
 
 _ONPOLICY_COLUMNS = ("trainer", "seeds", "compile s", "wall s (brax: fastest epoch)",

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import harness, report, suites, tables
-from benchmarks.adapters import load_all
+from benchmarks.adapters import Result, load_all
 
 RESULTS = load_all(report.RESULTS_DIR)
 
@@ -248,7 +248,17 @@ def test_quick_run_of_the_cheap_suites_on_cpu(tmp_path):
 
 @pytest.mark.heavy
 @pytest.mark.parametrize(
-    "name", ["offpolicy", "onpolicy", "scaling", "mjx", "mjx-stability", "pong-env", "pong-train"]
+    "name",
+    [
+        "offpolicy",
+        "offpolicy-xla",
+        "onpolicy",
+        "scaling",
+        "mjx",
+        "mjx-stability",
+        "pong-env",
+        "pong-train",
+    ],  # fmt: skip
 )
 def test_quick_run_of_the_heavier_suites(tmp_path, name):
     (rec,) = _run_quick([name], tmp_path)
@@ -304,3 +314,28 @@ def test_environment_record_names_the_xla_flags(monkeypatch):
     assert common.environment_record()["XLA_FLAGS"] == "--xla_gpu_autotune_level=0"
     monkeypatch.delenv("XLA_FLAGS")
     assert common.environment_record()["XLA_FLAGS"] is None
+
+
+def test_xla_rows_are_divided_by_the_first_default_row_of_their_file():
+    from envs_jax import xla_cpu
+
+    cpu = f" {xla_cpu.FLAG}"  # what importing envs_jax adds in every process: not a setting
+    rows = [
+        {"algo": "lac", "seeds": 10, "xla_flags": cpu.strip(), "grad_steps_per_s": 100.0},
+        {"algo": "lac", "seeds": 10, "xla_flags": "--xla_gpu_x=" + cpu, "grad_steps_per_s": 150.0},
+        {"algo": "lac", "seeds": 10, "xla_flags": None, "grad_steps_per_s": 110.0},
+    ]
+    res = Result("x.json", "offpolicy-xla", "NVIDIA H200", "2026-12-25", "jax", rows, {})
+    lines = [ln for ln in tables.offpolicy_xla_table([res]).splitlines() if "x.json" in ln]
+    assert [ln.split(" | ")[4] for ln in lines] == ["(default)", "`--xla_gpu_x=`", "(default)"]
+    assert [ln.split(" | ")[-2] for ln in lines] == ["1.00", "1.50", "1.10"]
+
+
+def test_a_steps_environment_reaches_its_process(tmp_path):
+    out = tmp_path / "flags.txt"
+    code = f"import os; open({str(out)!r}, 'w').write(os.environ['XLA_FLAGS'])"
+    assert harness._run_step([sys.executable, "-c", code], 60, {"XLA_FLAGS": "--a=1"}) == 0
+    assert out.read_text() == "--a=1"
+    (suite,) = [s for s in suites.SUITES.values() if s.name == "offpolicy-xla"]
+    flags = [dict(step.env).get("XLA_FLAGS", "") for step in suite.steps]
+    assert flags[0] == flags[-1] == "" and len(set(flags)) == len(flags) - 1
