@@ -156,17 +156,26 @@ def test_the_bundle_holds_the_results_files_the_batch_wrote(tmp_path, monkeypatc
         assert "experiments/results/mdp_cartpole.json" not in tar.getnames()
 
 
-def test_a_run_job_past_its_share_of_the_budget_is_stopped(tmp_path, monkeypatch):
+def run_fake_batch(tmp_path, monkeypatch, text: str, code: str, *options: str):
+    """``batch.main`` on a jobs file ``text`` whose every job runs ``python -c code``: its
+    exit status and ``batch.json``."""
     jobs = tmp_path / "jobs.txt"
-    jobs.write_text("run crm_cost --quick\n")
-    sleeper = [sys.executable, "-c", "import time; time.sleep(120)"]
-    monkeypatch.setattr(batch.Job, "command", lambda self, limit: sleeper)
+    jobs.write_text(text)
+    fake = [sys.executable, "-c", code]
+    monkeypatch.setattr(batch.Job, "command", lambda self, limit: fake)
     logs = tmp_path / "logs"
-    argv = [str(jobs), "--time-limit", "4", "--reserve", "1", "--min-seconds", "1"]
+    rc = batch.main([str(jobs), *options, "--logs", str(logs)])
+    return rc, json.loads((logs / "batch.json").read_text())
+
+
+def test_a_run_job_past_its_share_of_the_budget_is_stopped(tmp_path, monkeypatch):
+    sleep = "import time; time.sleep(120)"
+    options = ("--time-limit", "4", "--reserve", "1", "--min-seconds", "1")
     t0 = time.monotonic()
-    assert batch.main([*argv, "--logs", str(logs)]) == 1  # stopped: not a clean finish
+    rc, record = run_fake_batch(tmp_path, monkeypatch, "run crm_cost --quick\n", sleep, *options)
+    assert rc == 1  # stopped: not a clean finish
     assert time.monotonic() - t0 < 60
-    (entry,) = json.loads((logs / "batch.json").read_text())["jobs"]
+    (entry,) = record["jobs"]
     assert entry["stopped"] == "time limit" and entry["rc"] != 0
     assert 2 <= entry["wall_s"] < 60
 
@@ -246,14 +255,10 @@ def test_a_needs_prefix_is_parsed_and_refused_where_it_means_nothing():
 
 
 def test_a_job_that_cannot_finish_is_skipped_and_the_next_gets_its_turn(tmp_path, monkeypatch):
-    jobs = tmp_path / "jobs.txt"
-    jobs.write_text("~500 train a\n~2 train b\ntrain c\n")
-    quick = [sys.executable, "-c", "pass"]
-    monkeypatch.setattr(batch.Job, "command", lambda self, limit: quick)
-    logs = tmp_path / "logs"
-    argv = [str(jobs), "--time-limit", "120", "--reserve", "0", "--min-seconds", "1"]
-    assert batch.main([*argv, "--logs", str(logs)]) == 0
-    record = json.loads((logs / "batch.json").read_text())
+    text = "~500 train a\n~2 train b\ntrain c\n"
+    options = ("--time-limit", "120", "--reserve", "0", "--min-seconds", "1")
+    rc, record = run_fake_batch(tmp_path, monkeypatch, text, "pass", *options)
+    assert rc == 0
     skipped, b, c = record["jobs"]
     assert skipped["line"] == 1 and skipped["skipped"].startswith("needs ~500 s, ")
     assert (b["line"], b["rc"], c["line"], c["rc"]) == (2, 0, 3, 0)
