@@ -21,7 +21,10 @@ A training line may start with ``~S``, the seconds the job needs to finish (``~7
 ablation_constraint --runs lsac``): such a job is started only while at least ``S`` seconds
 of the training budget are left, else skipped and recorded, and the next lines get their
 turn. Use it where a run stopped part-way is lost, as an off-policy run whose checkpoint
-(it holds the replay buffer) cannot be carried off the machine it ran on.
+(it holds the replay buffer) cannot be carried off the machine it ran on. ``--dry-run``
+replays the schedule on those estimates: when each job would start, or that it would be
+skipped, so that the order, ``--parallel``, ``--reserve`` and the budget can be chosen to
+pack a machine's time before it is asked for.
 
 Training jobs run ``--parallel`` at a time (default 1, or one per card of ``--gpus``) in
 file order, each with
@@ -360,17 +363,43 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def plan(jobs: list[Job], args: argparse.Namespace) -> dict[int, float | str]:
+    """When each training job would start (seconds into the batch), or why it would be
+    skipped, if every ``~S`` job took its ``S`` and every other ran to its time limit: the
+    runner's own rules (``--parallel`` slots in file order, ``--reserve``,
+    ``--min-seconds``, ``~S``), replayed on those durations. Keyed by line."""
+    ends: list[float] = []  # when the running jobs end
+    now, out = 0.0, {}
+    for job in (j for j in jobs if j.kind in TRAIN_KINDS):
+        if len(ends) >= args.parallel:
+            now = max(now, ends.pop(ends.index(min(ends))))
+        limit = args.time_limit - now - args.reserve
+        if limit < args.min_seconds:
+            out[job.line] = "skipped (too little time left)"
+        elif job.needs is not None and limit < job.needs:
+            out[job.line] = f"skipped (needs ~{job.needs:.0f} s, {limit:.0f} s left)"
+        else:
+            out[job.line] = now
+            ends.append(now + (job.needs if job.needs is not None else limit))
+    return out
+
+
 def dry_run(jobs: list[Job], args: argparse.Namespace) -> None:
     """The commands in the order the batch would start them (training jobs with the time
-    limit the first would get; later ones get what is left then)."""
+    limit the first would get; later ones get what is left then), each training job with
+    its start or skip under :func:`plan`."""
     limit = args.time_limit - args.reserve
     ordered = [j for j in jobs if j.kind in TRAIN_KINDS] + [
         j for j in jobs if j.kind in AFTER_KINDS
     ]
+    starts = plan(jobs, args)
     for job in ordered:
         cmd = job.command(limit if job.kind in TRAIN_KINDS else None)
         needs = f"~{job.needs:.0f}s" if job.needs is not None else ""
-        print(f"line {job.line:3d} {job.kind:8s} {needs:>7s} {shlex.join(['python', *cmd[1:]])}")
+        at = starts.get(job.line, "after training")
+        when = f"at {at:.0f} s" if isinstance(at, float) else at
+        command = shlex.join(["python", *cmd[1:]])
+        print(f"line {job.line:3d} {job.kind:8s} {needs:>7s}  {when}:  {command}")
 
 
 def main(argv=None) -> int:

@@ -263,3 +263,21 @@ def test_a_job_that_cannot_finish_is_skipped_and_the_next_gets_its_turn(tmp_path
     assert skipped["line"] == 1 and skipped["skipped"].startswith("needs ~500 s, ")
     assert (b["line"], b["rc"], c["line"], c["rc"]) == (2, 0, 3, 0)
     assert record["finished"] is True
+
+
+def test_the_plan_replays_the_runners_rules_on_the_estimates():
+    jobs = batch.parse_jobs("~720 train a\n~650 train b\n~560 train c\n~560 train d\ntrain e\n")
+
+    def plan(time_limit, reserve):
+        args = batch.parser().parse_args(
+            ["x", "--time-limit", str(time_limit), "--reserve", str(reserve), "--parallel", "2"]
+        )
+        return batch.plan(jobs, args)
+
+    # two slots: c takes b's slot at 650 s, d takes a's at 720 s, e (no estimate) c's at 1210 s
+    assert plan(1430, 60) == {1: 0.0, 2: 0.0, 3: 650.0, 4: 720.0, 5: 1210.0}
+    # a larger reserve: c and d no longer fit when a slot frees (1320 - 650 - 150 = 520 s)
+    late = plan(1320, 150)
+    assert late[3] == late[4] == "skipped (needs ~560 s, 520 s left)"
+    assert late[5] == 650.0  # e runs to its time limit from the first free slot
+    assert plan(100, 60) == {k: "skipped (too little time left)" for k in range(1, 6)}
