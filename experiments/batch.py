@@ -80,6 +80,15 @@ class Job:
     args: tuple[str, ...]
     needs: float | None = None  # seconds to finish (a ``~S`` prefix), training jobs only
 
+    def skip_reason(self, limit: float, min_seconds: float) -> str | None:
+        """Why this training job is not started with ``limit`` seconds left, or None: the
+        one rule of the runner and of :func:`plan`."""
+        if limit < min_seconds:
+            return "too little time left"
+        if self.needs is not None and limit < self.needs:
+            return f"needs ~{self.needs:.0f} s, {limit:.0f} s left"
+        return None
+
     def command(self, time_limit: float | None) -> list[str]:
         """The command line of this job (``time_limit`` for training jobs)."""
         py = [sys.executable, "-m"]
@@ -270,7 +279,7 @@ class Runner:
         write_record(self.logs, self.record)
         print(f"[{entry['wall_s']:7.1f} s] rc {entry['rc']}: {entry['command']}", flush=True)
 
-    def skip(self, job: Job, why: str = "too little time left") -> None:
+    def skip(self, job: Job, why: str) -> None:
         self.record["jobs"].append({"line": job.line, "skipped": why})
         write_record(self.logs, self.record)
         print(f"skipped ({why}): line {job.line}", flush=True)
@@ -283,11 +292,9 @@ class Runner:
             while queue and len(running) < self.args.parallel:
                 job = queue.pop(0)
                 limit = self.left() - self.args.reserve
-                if limit < self.args.min_seconds:
-                    self.skip(job)
-                    continue
-                if job.needs is not None and limit < job.needs:
-                    self.skip(job, f"needs ~{job.needs:.0f} s, {limit:.0f} s left")
+                why = job.skip_reason(limit, self.args.min_seconds)
+                if why is not None:
+                    self.skip(job, why)
                     continue
                 running.append(self.start(job, limit, free.pop(0) if free else None))
             if running:
@@ -305,7 +312,7 @@ class Runner:
     def run_after(self) -> None:
         for job in (j for j in self.jobs if j.kind in AFTER_KINDS):
             if self.left() < 1:
-                self.skip(job)
+                self.skip(job, "too little time left")
                 continue
             self.finish(*self.start(job, None))
 
@@ -374,10 +381,9 @@ def plan(jobs: list[Job], args: argparse.Namespace) -> dict[int, float | str]:
         if len(ends) >= args.parallel:
             now = max(now, ends.pop(ends.index(min(ends))))
         limit = args.time_limit - now - args.reserve
-        if limit < args.min_seconds:
-            out[job.line] = "skipped (too little time left)"
-        elif job.needs is not None and limit < job.needs:
-            out[job.line] = f"skipped (needs ~{job.needs:.0f} s, {limit:.0f} s left)"
+        why = job.skip_reason(limit, args.min_seconds)
+        if why is not None:
+            out[job.line] = f"skipped ({why})"
         else:
             out[job.line] = now
             ends.append(now + (job.needs if job.needs is not None else limit))
