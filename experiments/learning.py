@@ -304,11 +304,13 @@ def shared_runs(exp: Experiment, results: Path, stem: str, fresh: dict) -> dict:
     report of the same size (``ablation_lyapunov_4x100000`` reads ``value`` from
     ``mdp_cartpole_4x100000.json``'s ``lac-value``), marked ``"kept"`` and ``"from"``: a
     shared run trained on another machine is reported once its module's report is here."""
+    if not stem.startswith(exp.name):  # a results name of the user's: no size to match
+        return {}
     found = {}
     for label, target in exp.shared.items():
         module, other = target.split("/")
         path = results / f"{module}{stem[len(exp.name) :]}.json"
-        if label in fresh or not stem.startswith(exp.name) or not path.is_file():
+        if label in fresh or not path.is_file():
             continue
         row = earlier_runs(path, {}).get(other)
         if row is not None:
